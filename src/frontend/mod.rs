@@ -1,0 +1,3 @@
+//! The command line.
+/// Entry point of the binary.
+pub fn main() -> std::process::ExitCode { std::process::ExitCode::SUCCESS }

@@ -1,0 +1,34 @@
+//! radcast: global illumination including specular effects (Granier, Drettakis & Walter,
+//! EGWR 2000), driven as a progressive render-cache streamer.
+//!
+//! The crate is layered so that each part receives finished parts from the one below and never
+//! reaches back up:
+//!
+//! - [`geometry`]: analytic primitives (intersection, bounds, area, sampling, (u, v) maps).
+//! - [`material`]: the BSDF lobes and the mixed diffuse/specular/transmissive model.
+//! - [`scene`]: the scene description and its loaders (TOML, MGF).
+//! - [`accel`]: the only user of obvhs; answers closest-hit and occlusion queries.
+//! - [`sampling`]: seeded random numbers and warps.
+//! - [`render`]: camera, the reference path tracer.
+//! - [`imaging`]: float images, EXR/PNG I/O, error metrics.
+//! - [`frontend`]: the command line; the one place that wires the parts together.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod accel;
+pub mod frontend;
+pub mod geometry;
+pub mod imaging;
+pub mod material;
+pub mod render;
+pub mod sampling;
+pub mod scene;
+
+/// Linear RGB radiometric quantity (radiance, reflectance, power, ...).
+pub type Rgb = glam::Vec3;
+
+/// Rec. 709 luminance of a linear RGB value.
+#[inline]
+pub fn luminance(c: Rgb) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}

@@ -1,0 +1,4 @@
+//! The `radcast` binary: see `radcast --help`.
+fn main() -> std::process::ExitCode {
+    radcast::frontend::main()
+}

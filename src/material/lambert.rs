@@ -1,0 +1,1 @@
+//! Placeholder: the materials work replaces this file.

@@ -1,0 +1,178 @@
+//! The scene description: camera, materials, objects; and its loaders.
+//!
+//! A [`Scene`] is plain, validated data. Loaders ([`toml`] for radcast's own format, [`mgf`]
+//! for MGF 2.0) turn files into a `Scene` or a [`SceneError`] that names the file, the line
+//! and what is wrong. Everything downstream (accelerator, solver, renderers) receives a
+//! finished `Scene` and never parses anything.
+//!
+//! Invariants: every object's `material` indexes `materials`; every number is finite; the
+//! camera has a positive image size, a field of view in `(0, 180)` degrees and a non-degenerate
+//! frame (`eye != target`, `up` not parallel to the view direction).
+
+pub mod mgf;
+pub mod toml;
+
+use crate::geometry::{Aabb, Shape};
+use crate::material::Material;
+use glam::Vec3;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Index of a material in [`Scene::materials`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MaterialId(pub u32);
+
+/// Index of an object in [`Scene::objects`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ObjectId(pub u32);
+
+/// A pinhole camera.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    /// Eye position.
+    pub eye: Vec3,
+    /// A point the camera looks at.
+    pub target: Vec3,
+    /// Up hint.
+    pub up: Vec3,
+    /// Vertical field of view in degrees.
+    pub vfov: f32,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+/// One primitive with its material.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Object {
+    /// The geometry.
+    pub shape: Shape,
+    /// Index into [`Scene::materials`].
+    pub material: MaterialId,
+    /// Optional name (later features address objects by name).
+    pub name: Option<String>,
+}
+
+/// A loaded scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// The camera.
+    pub camera: Camera,
+    /// All materials; objects refer to them by [`MaterialId`].
+    pub materials: Vec<Material>,
+    /// All objects.
+    pub objects: Vec<Object>,
+    /// Non-fatal messages from loading (e.g. MGF entities the renderer cannot use).
+    pub warnings: Vec<String>,
+}
+
+/// A similarity transform `x -> rotation * (scale * x) + translation`: the transforms an
+/// imported file may be placed with (they keep spheres spheres).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Similarity {
+    /// Uniform scale, > 0.
+    pub scale: f32,
+    /// Rotation.
+    pub rotation: glam::Quat,
+    /// Translation.
+    pub translation: Vec3,
+}
+
+impl Similarity {
+    /// The identity.
+    pub const IDENTITY: Similarity =
+        Similarity { scale: 1.0, rotation: glam::Quat::IDENTITY, translation: Vec3::ZERO };
+
+    /// Applies the transform to a point.
+    pub fn point(&self, p: Vec3) -> Vec3 {
+        self.rotation * (p * self.scale) + self.translation
+    }
+
+    /// Applies the transform to a direction (not normalised).
+    pub fn vector(&self, v: Vec3) -> Vec3 {
+        self.rotation * (v * self.scale)
+    }
+}
+
+/// Objects and materials read from an imported file (e.g. MGF), ready to be appended to a
+/// scene: `objects[i].material` indexes `materials` of this struct.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Imported {
+    /// Materials, by first use.
+    pub materials: Vec<Material>,
+    /// Objects.
+    pub objects: Vec<Object>,
+    /// Non-fatal messages (file and line included).
+    pub warnings: Vec<String>,
+}
+
+/// A scene file error: where, and what is wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneError {
+    /// The file the error is in.
+    pub file: PathBuf,
+    /// 1-based line number (0 when the error is not tied to a line, e.g. a missing file).
+    pub line: usize,
+    /// What is wrong, as a sentence a user can act on.
+    pub message: String,
+}
+
+impl SceneError {
+    /// An error at `line` of `file`.
+    pub fn new(file: impl Into<PathBuf>, line: usize, message: impl Into<String>) -> Self {
+        SceneError { file: file.into(), line, message: message.into() }
+    }
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.line > 0 {
+            write!(f, "{}:{}: {}", self.file.display(), self.line, self.message)
+        } else {
+            write!(f, "{}: {}", self.file.display(), self.message)
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+impl Scene {
+    /// Loads a scene file, choosing the loader by extension (`.toml`, `.mgf`).
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("mgf") => mgf::load_scene(path),
+            Some("toml") => toml::load(path),
+            _ => Err(SceneError::new(
+                path,
+                0,
+                "unknown scene file type: expected a .toml or .mgf file",
+            )),
+        }
+    }
+
+    /// The material of an object.
+    pub fn material_of(&self, obj: ObjectId) -> &Material {
+        &self.materials[self.objects[obj.0 as usize].material.0 as usize]
+    }
+
+    /// Bounds of all objects.
+    pub fn bounds(&self) -> Aabb {
+        self.objects.iter().fold(Aabb::EMPTY, |b, o| b.union(o.shape.bounds()))
+    }
+
+    /// True when any object's material has a specular, glossy or transmissive lobe.
+    pub fn has_non_diffuse(&self) -> bool {
+        self.objects
+            .iter()
+            .any(|o| self.materials[o.material.0 as usize].is_non_diffuse())
+    }
+
+    /// Ids of the objects whose material emits.
+    pub fn emitters(&self) -> Vec<ObjectId> {
+        (0..self.objects.len() as u32)
+            .map(ObjectId)
+            .filter(|&id| self.material_of(id).is_emissive())
+            .collect()
+    }
+}
