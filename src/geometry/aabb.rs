@@ -29,17 +29,26 @@ impl Aabb {
 
     /// This box grown to hold `p`.
     pub fn with_point(self, p: Vec3) -> Self {
-        Aabb { min: self.min.min(p), max: self.max.max(p) }
+        Aabb {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
     }
 
     /// The union of two boxes.
     pub fn union(self, o: Aabb) -> Self {
-        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
 
     /// This box grown by `d` on every side.
     pub fn expanded(self, d: f32) -> Self {
-        Aabb { min: self.min - Vec3::splat(d), max: self.max + Vec3::splat(d) }
+        Aabb {
+            min: self.min - Vec3::splat(d),
+            max: self.max + Vec3::splat(d),
+        }
     }
 
     /// True when `min <= max` on every axis.

@@ -48,7 +48,10 @@ impl Ray {
     /// A ray from `origin` along `dir`, which must already be normalised.
     #[inline]
     pub fn new(origin: Vec3, dir: Vec3) -> Self {
-        debug_assert!((dir.length_squared() - 1.0).abs() < 1e-3, "ray dir not unit: {dir}");
+        debug_assert!(
+            (dir.length_squared() - 1.0).abs() < 1e-3,
+            "ray dir not unit: {dir}"
+        );
         Ray { origin, dir }
     }
 
@@ -106,7 +109,9 @@ pub enum GeometryError {
     #[error("degenerate {0}: zero area")]
     Degenerate(&'static str),
     /// A polygon's vertices are not in one plane.
-    #[error("polygon is not planar: vertex {vertex} is {distance} off the plane of the first three")]
+    #[error(
+        "polygon is not planar: vertex {vertex} is {distance} off the plane of the first three"
+    )]
     NonPlanar {
         /// Index of the offending vertex.
         vertex: usize,
@@ -214,15 +219,148 @@ impl Shape {
 /// surface it starts on because of rounding.
 #[inline]
 pub fn offset_origin(p: Vec3, error: f32, n: Vec3, w: Vec3) -> Vec3 {
-    todo_offset(p, error, n, w)
+    // `p` lies within `error` of the surface in every coordinate, so its distance from the
+    // surface along `n` is at most `error * (|n.x| + |n.y| + |n.z|)`. Moving twice that far
+    // leaves a margin of at least that distance, which covers the rounding of `n` itself and
+    // the (f64, far smaller) error of the intersection tests that will see the new origin.
+    let d = 2.0 * error * n.abs().element_sum();
+    let mut offset = n * d;
+    if w.dot(n) < 0.0 {
+        offset = -offset;
+    }
+    let po = p + offset;
+    // `p + offset` is rounded to nearest, which may land back towards the surface by half an
+    // ulp; stepping one ulp away from `p` makes each component at least the exact sum.
+    Vec3::new(
+        away(po.x, offset.x),
+        away(po.y, offset.y),
+        away(po.z, offset.z),
+    )
 }
 
-// Placeholder body; geometry work replaces it.
-fn todo_offset(p: Vec3, error: f32, n: Vec3, w: Vec3) -> Vec3 {
-    let d = error * 4.0 * (n.abs().element_sum());
-    if n.dot(w) >= 0.0 {
-        p + n * d
+/// `x` moved one ulp in the direction of `sign` (unchanged when `sign` is zero).
+#[inline]
+fn away(x: f32, sign: f32) -> f32 {
+    if sign > 0.0 {
+        x.next_up()
+    } else if sign < 0.0 {
+        x.next_down()
     } else {
-        p - n * d
+        x
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Private helpers shared by the shapes. Every intersector converts its inputs to f64 (exactly)
+// and does all its arithmetic there; only the final point, normal and parameters are rounded to
+// f32. The surface a shape represents is therefore its f64 equation over the f32 inputs, and the
+// only error of a reported point worth bounding is that final rounding.
+// ---------------------------------------------------------------------------------------------
+
+use glam::{DVec2, DVec3};
+use std::f64::consts::TAU;
+
+/// Relative tolerance on in-surface parameter tests at boundaries (quad and polygon edges, disc
+/// rims, tube ends), so that a ray through the edge shared by two neighbouring pieces hits at
+/// least one of them despite their independent f64 round-off. Far below anything visible.
+const EDGE_EPS: f64 = 1e-9;
+
+/// Absolute error bound of a point evaluated in f64 and rounded once to f32.
+///
+/// Rounding to nearest costs at most half an ulp, `2^-24 |x|`; `f32::EPSILON` (`2^-23`) doubles
+/// that. The f64 evaluation itself is off by a few `1e-16` of `scale` (the magnitudes involved:
+/// the shape's position plus its size); `1e-12 * scale` covers it with a wide margin and keeps
+/// the bound strictly positive at the origin.
+#[inline]
+fn rounding_error(p: Vec3, scale: f64) -> f32 {
+    let e = f32::EPSILON * p.abs().max_element() + (1e-12 * scale) as f32;
+    e.max(f32::MIN_POSITIVE)
+}
+
+/// Ray parameter `t` as f32 if it lies in the open interval `(tmin, tmax)` *after* rounding, so
+/// the interval holds for the value the caller sees.
+#[inline]
+fn accept_t(t: f64, tmin: f32, tmax: f32) -> Option<f32> {
+    let t32 = t as f32;
+    (t32 > tmin && t32 < tmax).then_some(t32)
+}
+
+/// Roots of `a t^2 + 2 b t + c = 0`, given `disc = b^2 - a c` (computed by the caller in the most
+/// accurate form it has), in increasing order. Uses `q = -(b + sign(b) sqrt(disc))` so neither
+/// root suffers cancellation; for `a == 0` one root is infinite and the other is the linear
+/// solution `-c / 2b`. Non-finite roots are returned as such; callers reject them.
+#[inline]
+fn quadratic_roots(a: f64, b: f64, c: f64, disc: f64) -> Option<(f64, f64)> {
+    if disc.is_nan() || disc < 0.0 {
+        return None;
+    }
+    let q = -(b + disc.sqrt().copysign(b));
+    if q == 0.0 {
+        // b == 0 and disc == 0, hence a c == 0: a double root at 0 (or no equation at all).
+        return (a != 0.0).then_some((0.0, 0.0));
+    }
+    let (t0, t1) = (q / a, c / q);
+    Some(if t0 <= t1 { (t0, t1) } else { (t1, t0) })
+}
+
+/// `atan2(y, x) / 2 pi` in `[0, 1]`.
+#[inline]
+fn angle_fraction(y: f64, x: f64) -> f32 {
+    let mut u = y.atan2(x) * (1.0 / TAU);
+    if u < 0.0 {
+        u += 1.0;
+    }
+    (u as f32).clamp(0.0, 1.0)
+}
+
+/// An f64 orthonormal frame `(x, y, n)` with `x cross y = n`, where `n` is the unit direction
+/// of `axis` and `x` is the first tangent of [`crate::sampling::frame`] re-orthogonalised in
+/// f64 (so the documented angle origin is that of `frame`, to f32 precision).
+fn frame64(axis: DVec3) -> (DVec3, DVec3, DVec3) {
+    let n = axis.normalize();
+    let (t, _) = crate::sampling::frame(n.as_vec3());
+    let t = t.as_dvec3();
+    let x = (t - n * n.dot(t)).normalize();
+    let y = n.cross(x);
+    (x, y, n)
+}
+
+/// Length of `[a, b]` clipped to `[0, 1]` (0 when empty).
+#[inline]
+fn clipped_len(a: f32, b: f32) -> f64 {
+    let (a, b) = (a.clamp(0.0, 1.0) as f64, b.clamp(0.0, 1.0) as f64);
+    (b - a).max(0.0)
+}
+
+/// A box holding every f32 rounding of points in the f64 box `[min, max]`, padded by the
+/// rounding error bound so points reported by the shape always fall inside.
+fn padded_bounds(min: DVec3, max: DVec3, scale: f64) -> Aabb {
+    let (lo, hi) = (min.as_vec3(), max.as_vec3());
+    let pad = 2.0 * rounding_error(lo.abs().max(hi.abs()), scale);
+    Aabb::new(lo - Vec3::splat(pad), hi + Vec3::splat(pad))
+}
+
+/// Checks that every value is finite.
+fn check_finite(values: &[f32], what: &'static str) -> Result<(), GeometryError> {
+    if values.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(GeometryError::NotFinite(what))
+    }
+}
+
+/// 2D cross product.
+#[inline]
+fn cross2(a: DVec2, b: DVec2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Smallest length that is meaningful at position magnitude `pos` in f32: a few ulps. Shapes
+/// smaller than this cannot be represented and are rejected as degenerate.
+#[inline]
+fn min_length_at(pos: f64) -> f64 {
+    8.0 * f32::EPSILON as f64 * pos
+}
+
+#[cfg(test)]
+mod testutil;

@@ -1,18 +1,341 @@
-//! Placeholder: the geometry work replaces this file.
+//! Sphere with outward normal and Archimedes' equal-area parameterisation.
 use super::*;
 
-/// Placeholder.
+/// A sphere, front normal outward.
+///
+/// Parameters (equal-area, Archimedes): `u = phi / 2 pi` with `phi` the azimuth around the
+/// world +z axis through the centre, measured from world +x towards +y; `v = (1 - cos theta) / 2`
+/// with `theta` the polar angle from world +z, so `v = 0` is the top (+z) pole and `v = 1` the
+/// bottom. `area_of_uv_rect = area * du * dv`, and uniform `(u, v)` is uniform by area.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Sphere {}
+pub struct Sphere {
+    center: Vec3,
+    radius: f32,
+    c64: DVec3,
+    r64: f64,
+    scale: f64,
+}
 
-#[allow(missing_docs, unused_variables)]
 impl Sphere {
-    pub fn new(center: Vec3, radius: f32) -> Result<Self, GeometryError> { todo!() }
-    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> { todo!() }
-    pub fn bounds(&self) -> Aabb { todo!() }
-    pub fn area(&self) -> f32 { todo!() }
-    pub fn at_uv(&self, uv: Vec2) -> SurfacePoint { todo!() }
-    pub fn uv_of(&self, p: Vec3) -> Vec2 { todo!() }
-    pub fn area_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> f32 { todo!() }
-    pub fn sample_uniform(&self, u: Vec2) -> SurfacePoint { todo!() }
+    /// The sphere of `radius > 0` around `center`.
+    ///
+    /// Rejects non-finite input, radii `<= 0`, and radii below the f32 resolution at the
+    /// centre's position (a few ulps of its largest coordinate).
+    pub fn new(center: Vec3, radius: f32) -> Result<Self, GeometryError> {
+        check_finite(&center.to_array(), "sphere center")?;
+        check_finite(&[radius], "sphere radius")?;
+        if radius <= 0.0 {
+            return Err(GeometryError::NotPositive {
+                what: "sphere radius",
+                value: radius,
+            });
+        }
+        let c64 = center.as_dvec3();
+        let pos = c64.abs().max_element();
+        if (radius as f64) <= min_length_at(pos) {
+            return Err(GeometryError::Degenerate(
+                "sphere (radius below f32 resolution)",
+            ));
+        }
+        Ok(Sphere {
+            center,
+            radius,
+            c64,
+            r64: radius as f64,
+            scale: pos + radius as f64,
+        })
+    }
+
+    /// The centre.
+    pub fn center(&self) -> Vec3 {
+        self.center
+    }
+
+    /// The radius.
+    pub fn radius(&self) -> f32 {
+        self.radius
+    }
+
+    /// The surface point, error and normal in direction `n` (unit, relative to the centre).
+    #[inline]
+    fn surface(&self, n: DVec3, uv: Vec2) -> SurfacePoint {
+        let point = (self.c64 + n * self.r64).as_vec3();
+        SurfacePoint {
+            point,
+            error: rounding_error(point, self.scale),
+            normal: n.as_vec3(),
+            uv,
+        }
+    }
+
+    /// `(u, v)` of the unit direction `n`.
+    #[inline]
+    fn uv_of_dir(n: DVec3) -> Vec2 {
+        let rho2 = n.x * n.x + n.y * n.y;
+        // 1 - z cancels near the top pole; (x^2 + y^2) / (1 + z) is the same number there.
+        let v = if n.z > 0.0 {
+            0.5 * rho2 / (1.0 + n.z)
+        } else {
+            0.5 * (1.0 - n.z)
+        };
+        Vec2::new(angle_fraction(n.y, n.x), (v as f32).clamp(0.0, 1.0))
+    }
+
+    /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
+    /// root.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let o = ray.origin.as_dvec3() - self.c64;
+        let d = ray.dir.as_dvec3();
+        let a = d.length_squared();
+        let b = o.dot(d);
+        // b^2 - a c computed as a (r^2 - |l|^2) with l the closest approach of the line to the
+        // centre: no cancellation for distant origins (pbrt-v4's form).
+        let l = o - d * (b / a);
+        let disc = a * (self.r64 - l.length()) * (self.r64 + l.length());
+        // c = |o|^2 - r^2 as a product, accurate when the origin is near the surface: that is
+        // what keeps the near root's sign right for spawned rays.
+        let lo = o.length();
+        let c = (lo - self.r64) * (lo + self.r64);
+        let (t0, t1) = quadratic_roots(a, b, c, disc)?;
+        let t = [t0, t1]
+            .into_iter()
+            .find_map(|t| accept_t(t, tmin, tmax).map(|t32| (t, t32)));
+        let (t, t32) = t?;
+        // Project the hit onto the sphere: c + r normalize(p - c).
+        let n = (o + d * t).normalize();
+        let sp = self.surface(n, Self::uv_of_dir(n));
+        Some(Hit {
+            t: t32,
+            point: sp.point,
+            error: sp.error,
+            normal: sp.normal,
+            uv: sp.uv,
+        })
+    }
+
+    /// Axis-aligned bounds `center +- radius` (padded by the rounding error).
+    pub fn bounds(&self) -> Aabb {
+        let r = DVec3::splat(self.r64);
+        padded_bounds(self.c64 - r, self.c64 + r, self.scale)
+    }
+
+    /// Surface area `4 pi r^2`.
+    pub fn area(&self) -> f32 {
+        (2.0 * TAU * self.r64 * self.r64) as f32
+    }
+
+    /// The surface point at `uv` (clamped to `[0,1]^2`).
+    pub fn at_uv(&self, uv: Vec2) -> SurfacePoint {
+        let uv = uv.clamp(Vec2::ZERO, Vec2::ONE);
+        let (u, v) = (uv.x as f64, uv.y as f64);
+        let (sp, cp) = (TAU * u).sin_cos();
+        let cos_t = 1.0 - 2.0 * v;
+        // sin(theta) from v directly: sqrt(1 - cos^2) would cancel near both poles.
+        let sin_t = 2.0 * (v * (1.0 - v)).max(0.0).sqrt();
+        self.surface(DVec3::new(sin_t * cp, sin_t * sp, cos_t), uv)
+    }
+
+    /// Parameters of the direction from the centre to `p` (the centre itself maps to
+    /// `(0, 0.5)`).
+    pub fn uv_of(&self, p: Vec3) -> Vec2 {
+        let q = p.as_dvec3() - self.c64;
+        let len = q.length();
+        if len == 0.0 || len.is_nan() {
+            return Vec2::new(0.0, 0.5);
+        }
+        Self::uv_of_dir(q / len)
+    }
+
+    /// Exact area of the `[u0,u1] x [v0,v1]` part: `area * du * dv` (equal-area map).
+    pub fn area_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> f32 {
+        (2.0 * TAU * self.r64 * self.r64 * clipped_len(u0, u1) * clipped_len(v0, v1)) as f32
+    }
+
+    /// Uniform point by area; the map is equal-area, so this is `at_uv(u)`.
+    pub fn sample_uniform(&self, u: Vec2) -> SurfacePoint {
+        self.at_uv(u)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::*;
+    use super::*;
+
+    fn sphere_dist(s: &Sphere) -> impl Fn(Vec3) -> f64 + '_ {
+        move |p| ((p.as_dvec3() - s.center().as_dvec3()).length() - s.radius() as f64).abs()
+    }
+
+    /// The far side of the sphere for a ray spawned at `o` in direction `w`.
+    fn chord(s: &Sphere, o: Vec3, n: Vec3, w: Vec3) -> Expect {
+        let q = o.as_dvec3() - s.center().as_dvec3();
+        let wd = w.as_dvec3();
+        let r = s.radius() as f64;
+        let rts = roots(
+            wd.length_squared(),
+            2.0 * q.dot(wd),
+            q.length_squared() - r * r,
+        );
+        expect_from_roots(n, w, q.length() - r, rts, &|_| Some(true))
+    }
+
+    #[test]
+    fn known_hits() {
+        let s = Sphere::new(Vec3::new(1.0, 2.0, 3.0), 2.0).unwrap();
+        // From outside along -x towards the centre: hits the +x side at t = 10 - 2.
+        let r = Ray::new(Vec3::new(11.0, 2.0, 3.0), -Vec3::X);
+        let h = s.intersect(&r, 0.0, f32::INFINITY).unwrap();
+        assert!((h.t - 8.0).abs() < 1e-6);
+        assert!(h.point.abs_diff_eq(Vec3::new(3.0, 2.0, 3.0), 1e-6));
+        assert!(h.normal.abs_diff_eq(Vec3::X, 1e-7));
+        assert!(h.uv.abs_diff_eq(Vec2::new(0.0, 0.5), 1e-6) || (h.uv.x - 1.0).abs() < 1e-6);
+        assert!(h.error > 0.0 && h.error < 1e-5);
+        // The top pole from above: v = 0; the bottom from below: v = 1.
+        let h = s
+            .intersect(&Ray::new(Vec3::new(1.0, 2.0, 10.0), -Vec3::Z), 0.0, 100.0)
+            .unwrap();
+        assert!((h.t - 5.0).abs() < 1e-6 && h.uv.y.abs() < 1e-7 && h.normal.z > 0.999_999);
+        let h = s
+            .intersect(&Ray::new(Vec3::new(1.0, 2.0, -10.0), Vec3::Z), 0.0, 100.0)
+            .unwrap();
+        assert!((h.t - 11.0).abs() < 1e-5 && (h.uv.y - 1.0).abs() < 1e-7);
+        // +y side: azimuth pi/2.
+        let h = s
+            .intersect(&Ray::new(Vec3::new(1.0, 9.0, 3.0), -Vec3::Y), 0.0, 100.0)
+            .unwrap();
+        assert!(h.uv.abs_diff_eq(Vec2::new(0.25, 0.5), 1e-6), "{}", h.uv);
+        // From the centre (inside): the far root, normal still outward.
+        let h = s
+            .intersect(&Ray::new(s.center(), Vec3::Y), 0.0, 100.0)
+            .unwrap();
+        assert!((h.t - 2.0).abs() < 1e-6 && h.normal.abs_diff_eq(Vec3::Y, 1e-6));
+        // From an off-centre inside point.
+        let o = Vec3::new(1.0, 2.0, 4.0);
+        let h = s.intersect(&Ray::new(o, Vec3::X), 0.0, 100.0).unwrap();
+        assert!((h.t - 3f32.sqrt()).abs() < 1e-6);
+        assert!((h.point - s.center()).length() - 2.0 < 1e-6);
+        assert!((s.area() - 16.0 * std::f32::consts::PI).abs() < 1e-4);
+    }
+
+    #[test]
+    fn misses_grazing_and_interval() {
+        let s = Sphere::new(Vec3::ZERO, 1.0).unwrap();
+        // Passing beside, pointing away.
+        assert!(s
+            .intersect(&Ray::new(Vec3::new(-5.0, 1.001, 0.0), Vec3::X), 0.0, 100.0)
+            .is_none());
+        assert!(s
+            .intersect(&Ray::new(Vec3::new(5.0, 0.0, 0.0), Vec3::X), 0.0, 100.0)
+            .is_none());
+        // Grazing just inside the silhouette: two close roots near x = 0.
+        let h = s
+            .intersect(&Ray::new(Vec3::new(-5.0, 0.9999, 0.0), Vec3::X), 0.0, 100.0)
+            .unwrap();
+        let half = (1.0f64 - 0.9999f32 as f64 * 0.9999f32 as f64).sqrt() as f32;
+        assert!(
+            (h.t - (5.0 - half)).abs() < 1e-5,
+            "{} vs {}",
+            h.t,
+            5.0 - half
+        );
+        assert!((h.point.length() - 1.0).abs() < 1e-6);
+        // Exactly tangent: a double root at x = 0 (or a miss); never a hit elsewhere.
+        if let Some(h) = s.intersect(&Ray::new(Vec3::new(-5.0, 1.0, 0.0), Vec3::X), 0.0, 100.0) {
+            assert!((h.t - 5.0).abs() < 1e-3);
+        }
+        // The open interval picks the far root when the near one is excluded.
+        let r = Ray::new(Vec3::new(-5.0, 0.0, 0.0), Vec3::X);
+        let h = s.intersect(&r, 0.0, 100.0).unwrap();
+        assert!((h.t - 4.0).abs() < 1e-6);
+        let h = s.intersect(&r, 4.0, 100.0).unwrap();
+        assert!((h.t - 6.0).abs() < 1e-6 && h.normal.x > 0.999);
+        assert!(s.intersect(&r, 0.0, 4.0).is_none());
+        assert!(s.intersect(&r, 6.0, 100.0).is_none());
+        assert!(s.intersect(&r, 4.5, 6.0).is_none());
+        // Distant tiny sphere: precise hit from far away.
+        let tiny = Sphere::new(Vec3::new(0.0, 0.0, 1e4), 0.05).unwrap();
+        let h = tiny
+            .intersect(&Ray::new(Vec3::ZERO, Vec3::Z), 0.0, f32::INFINITY)
+            .unwrap();
+        assert!((h.t - (1e4 - 0.05)).abs() < 1e-3);
+        let d = Vec3::new(0.0, 0.049, 1e4).normalize();
+        assert!(tiny
+            .intersect(&Ray::new(Vec3::ZERO, d), 0.0, f32::INFINITY)
+            .is_some());
+        let d = Vec3::new(0.0, 0.051, 1e4).normalize();
+        assert!(tiny
+            .intersect(&Ray::new(Vec3::ZERO, d), 0.0, f32::INFINITY)
+            .is_none());
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let nan = Vec3::new(0.0, f32::NAN, 0.0);
+        assert_eq!(
+            Sphere::new(nan, 1.0),
+            Err(GeometryError::NotFinite("sphere center"))
+        );
+        assert_eq!(
+            Sphere::new(Vec3::ZERO, f32::INFINITY),
+            Err(GeometryError::NotFinite("sphere radius"))
+        );
+        assert_eq!(
+            Sphere::new(Vec3::ZERO, f32::NAN),
+            Err(GeometryError::NotFinite("sphere radius"))
+        );
+        for r in [0.0, -1.0, -0.0] {
+            assert!(matches!(
+                Sphere::new(Vec3::ZERO, r),
+                Err(GeometryError::NotPositive { .. })
+            ));
+        }
+        assert!(matches!(
+            Sphere::new(Vec3::splat(1e4), 1e-5),
+            Err(GeometryError::Degenerate(_))
+        ));
+        assert!(Sphere::new(Vec3::ZERO, 1e-6).is_ok());
+    }
+
+    #[test]
+    fn common_properties() {
+        let s = Sphere::new(Vec3::new(0.3, -0.2, 0.1), 0.8).unwrap();
+        check_common(&Shape::Sphere(s.clone()), 1, &sphere_dist(&s));
+    }
+
+    #[test]
+    fn hit_error_bounds_the_distance_to_the_surface() {
+        let mut rng = Rng::new(5, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let s = Sphere::new(offset + rand_dir(&mut rng) * size, size).unwrap();
+            check_hit_error(
+                &Shape::Sphere(s.clone()),
+                6 + i as u64,
+                size,
+                &sphere_dist(&s),
+            );
+        }
+    }
+
+    #[test]
+    fn no_self_intersection_at_any_scale() {
+        let mut rng = Rng::new(7, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let s = Sphere::new(offset + rand_dir(&mut rng) * size * 0.3, size).unwrap();
+            check_self_intersection(
+                &Shape::Sphere(s.clone()),
+                20 + i as u64,
+                2.0 * size,
+                &|o, n, w| chord(&s, o, n, w),
+            );
+        }
+    }
+
+    #[test]
+    fn enum_dispatch_matches() {
+        let s = Sphere::new(Vec3::new(1.0, 0.0, -1.0), 0.7).unwrap();
+        check_dispatch(&Shape::Sphere(s.clone()), 9, &|r, a, b| {
+            s.intersect(r, a, b)
+        });
+    }
 }

@@ -1,0 +1,434 @@
+//! Property checks shared by the shape tests. Everything is seeded; nothing is random between
+//! runs.
+use super::*;
+pub use crate::sampling::Rng;
+
+/// `(size, offset)` pairs for scale tests: sizes from 1e-3 to 1e4, centres up to ~1.7e4 away.
+pub const SCALES: [(f32, Vec3); 6] = [
+    (1e-3, Vec3::ZERO),
+    (1.0, Vec3::ZERO),
+    (1e4, Vec3::ZERO),
+    (1.0, Vec3::new(1e4, -1e4, 1e4)),
+    (1e-3, Vec3::new(1.0, 2.0, -3.0)),
+    (10.0, Vec3::new(-1e4, 5e3, 2e3)),
+];
+
+/// Uniform random unit vector.
+pub fn rand_dir(rng: &mut Rng) -> Vec3 {
+    crate::sampling::uniform_sphere(rng.next_vec2()).normalize()
+}
+
+/// Distance of `p` from the plane through `o` with unit normal `n` (in f64).
+pub fn plane_distance(p: Vec3, o: Vec3, n: Vec3) -> f64 {
+    (p.as_dvec3() - o.as_dvec3())
+        .dot(n.as_dvec3().normalize())
+        .abs()
+}
+
+/// What a ray spawned from a surface point may legitimately hit on the same surface.
+#[derive(Clone, Copy, Debug)]
+pub enum Expect {
+    /// Nothing: any hit is self-intersection.
+    None,
+    /// The far side of the surface at about this `t`.
+    Hit(f32),
+    /// Too close to a boundary or to tangent to say (any outcome accepted).
+    Unsure,
+}
+
+/// The circular distance between two values of a periodic `u`.
+fn du_circ(a: f32, b: f32, periodic: bool) -> f32 {
+    let d = (a - b).abs();
+    if periodic {
+        d.min(1.0 - d)
+    } else {
+        d
+    }
+}
+
+/// Area density `|dP/du x dP/dv|` by central differences of `at_uv`, with steps kept inside
+/// `[0,1]` and shrunk near the borders (the sphere's density is singular in `dP/dv` at poles).
+fn jacobian(shape: &Shape, uv: Vec2) -> f64 {
+    let d = |axis: usize| {
+        let x = uv[axis] as f64;
+        let h = (x.min(1.0 - x) / 4.0).clamp(1e-6, 1e-3);
+        let (a, b) = ((x - h).max(0.0), (x + h).min(1.0));
+        let (mut ua, mut ub) = (uv, uv);
+        ua[axis] = a as f32;
+        ub[axis] = b as f32;
+        let (pa, pb) = (
+            shape.at_uv(ua).point.as_dvec3(),
+            shape.at_uv(ub).point.as_dvec3(),
+        );
+        (pb - pa) / (ub[axis] as f64 - ua[axis] as f64)
+    };
+    d(0).cross(d(1)).length()
+}
+
+/// Checks (u, v) round trips, points on the surface and in bounds, area bookkeeping,
+/// `area_of_uv_rect` against a Monte-Carlo integral of the area density, and uniformity of
+/// `sample_uniform` by a chi-square test over an 8x8 (u, v) grid. `dist` is the analytic distance
+/// of a point from the (unbounded) surface. The shape should have size ~1 near the origin.
+pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
+    let mut rng = Rng::new(seed, 1);
+    let kind = shape.kind();
+    let area = shape.area() as f64;
+    let b = shape.bounds();
+    assert!(b.is_valid());
+    let size = b.extent().max_element();
+    let periodic = !matches!(shape, Shape::Quad(_) | Shape::Polygon(_));
+    let on_tol = 1e-6 * size.max(b.max_abs()) as f64;
+
+    // uv -> point -> uv in the interior.
+    for _ in 0..2000 {
+        let uv = Vec2::new(0.02 + 0.96 * rng.next_f32(), 0.02 + 0.96 * rng.next_f32());
+        let sp = shape.at_uv(uv);
+        assert!(
+            dist(sp.point) <= on_tol,
+            "{kind}: at_uv({uv}) off the surface"
+        );
+        assert!(
+            b.contains(sp.point),
+            "{kind}: at_uv({uv}) = {} outside bounds",
+            sp.point
+        );
+        assert!((sp.normal.length() - 1.0).abs() < 1e-5);
+        assert!(sp.error > 0.0 && sp.error < 1e-5 * size.max(b.max_abs()));
+        let back = shape.uv_of(sp.point);
+        assert!(
+            du_circ(back.x, uv.x, periodic) < 1e-4 && (back.y - uv.y).abs() < 1e-4,
+            "{kind}: uv_of(at_uv({uv})) = {back}"
+        );
+    }
+
+    // point -> uv -> point for points anywhere on the surface.
+    for _ in 0..2000 {
+        let p = shape.sample_uniform(rng.next_vec2()).point;
+        let q = shape.at_uv(shape.uv_of(p)).point;
+        assert!(
+            p.distance(q) <= 1e-4 * size,
+            "{kind}: at_uv(uv_of({p})) = {q}"
+        );
+    }
+
+    // The grid of rectangles covers the whole area exactly.
+    let mut sum = 0.0f64;
+    let mut cells = [[0.0f64; 8]; 8];
+    for (i, row) in cells.iter_mut().enumerate() {
+        for (j, c) in row.iter_mut().enumerate() {
+            let (u0, v0) = (i as f32 / 8.0, j as f32 / 8.0);
+            *c = shape.area_of_uv_rect(u0, u0 + 0.125, v0, v0 + 0.125) as f64;
+            assert!(*c >= 0.0);
+            sum += *c;
+        }
+    }
+    assert!(
+        (sum - area).abs() <= 1e-5 * area,
+        "{kind}: grid sums to {sum}, area {area}"
+    );
+    let whole = shape.area_of_uv_rect(0.0, 1.0, 0.0, 1.0) as f64;
+    assert!((whole - area).abs() <= 1e-6 * area);
+    assert_eq!(shape.area_of_uv_rect(0.5, 0.4, 0.0, 1.0), 0.0);
+
+    // area_of_uv_rect against a Monte-Carlo integral of the area density over random rects.
+    for _ in 0..16 {
+        let (mut u0, mut u1) = (rng.next_f32(), rng.next_f32());
+        let (mut v0, mut v1) = (rng.next_f32(), rng.next_f32());
+        if u0 > u1 {
+            std::mem::swap(&mut u0, &mut u1);
+        }
+        if v0 > v1 {
+            std::mem::swap(&mut v0, &mut v1);
+        }
+        if u1 - u0 < 0.02 || v1 - v0 < 0.02 {
+            continue;
+        }
+        let n = 256;
+        let (mut s, mut s2) = (0.0f64, 0.0f64);
+        for _ in 0..n {
+            let uv = Vec2::new(
+                u0 + (u1 - u0) * rng.next_f32(),
+                v0 + (v1 - v0) * rng.next_f32(),
+            );
+            let j = jacobian(shape, uv);
+            s += j;
+            s2 += j * j;
+        }
+        let mean = s / n as f64;
+        let sigma = ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+        let box_area = (u1 - u0) as f64 * (v1 - v0) as f64;
+        let est = mean * box_area;
+        let exact = shape.area_of_uv_rect(u0, u1, v0, v1) as f64;
+        let tol = 4.0 * sigma * box_area + 3e-3 * exact + 1e-7 * area;
+        assert!(
+            (est - exact).abs() <= tol,
+            "{kind}: area of [{u0},{u1}]x[{v0},{v1}] = {exact}, Monte-Carlo {est} +- {tol}"
+        );
+    }
+
+    // sample_uniform: on the surface, in bounds, consistent with at_uv, uniform by area.
+    let n = 100_000;
+    let mut counts = [[0u32; 8]; 8];
+    for _ in 0..n {
+        let sp = shape.sample_uniform(rng.next_vec2());
+        assert!(dist(sp.point) <= on_tol, "{kind}: sample off the surface");
+        assert!(
+            b.contains(sp.point),
+            "{kind}: sample {} outside bounds",
+            sp.point
+        );
+        assert!((0.0..=1.0).contains(&sp.uv.x) && (0.0..=1.0).contains(&sp.uv.y));
+        let at = shape.at_uv(sp.uv);
+        assert!(
+            at.point.distance(sp.point) <= 1e-4 * size,
+            "{kind}: sample uv inconsistent"
+        );
+        assert!(at.normal.dot(sp.normal) > 0.999);
+        let i = ((sp.uv.x * 8.0) as usize).min(7);
+        let j = ((sp.uv.y * 8.0) as usize).min(7);
+        counts[i][j] += 1;
+    }
+    // Chi-square over cells expected to hold at least 5 samples; the rest pooled.
+    let (mut chi2, mut dof) = (0.0f64, 0i32);
+    let (mut rest_e, mut rest_o) = (0.0f64, 0.0f64);
+    for i in 0..8 {
+        for j in 0..8 {
+            let e = n as f64 * cells[i][j] / area;
+            let o = counts[i][j] as f64;
+            if e >= 5.0 {
+                chi2 += (o - e) * (o - e) / e;
+                dof += 1;
+            } else {
+                rest_e += e;
+                rest_o += o;
+            }
+        }
+    }
+    if rest_e >= 5.0 {
+        chi2 += (rest_o - rest_e) * (rest_o - rest_e) / rest_e;
+        dof += 1;
+    } else {
+        assert!(
+            rest_o <= 20.0,
+            "{kind}: {rest_o} samples in cells of ~zero area"
+        );
+    }
+    dof -= 1;
+    // Mean dof, sd sqrt(2 dof): 5 sd is far beyond chance yet catches any real bias at 1e5.
+    let limit = dof as f64 + 5.0 * (2.0 * dof as f64).sqrt();
+    assert!(
+        chi2 < limit,
+        "{kind}: chi-square {chi2} with {dof} dof (limit {limit})"
+    );
+}
+
+/// Spawns rays in random directions from hit points and sampled points (moved by
+/// [`offset_origin`]) and checks that none re-hits its own surface except where `expect` says
+/// the far side is legitimately in the way, at the expected distance. `expect` gets the spawned
+/// origin, the start point's normal and the direction.
+pub fn check_self_intersection(
+    shape: &Shape,
+    seed: u64,
+    size: f32,
+    expect: &dyn Fn(Vec3, Vec3, Vec3) -> Expect,
+) {
+    let mut rng = Rng::new(seed, 2);
+    let kind = shape.kind();
+    let mut starts = Vec::new();
+    for _ in 0..300 {
+        let sp = shape.sample_uniform(rng.next_vec2());
+        starts.push((sp.point, sp.error, sp.normal));
+    }
+    let mut hits = 0;
+    for _ in 0..300 {
+        let target = shape.sample_uniform(rng.next_vec2()).point;
+        let o = target + rand_dir(&mut rng) * size * 3.0;
+        let w = (target - o).normalize();
+        if let Some(h) = shape.intersect(&Ray::new(o, w), 0.0, f32::INFINITY) {
+            starts.push((h.point, h.error, h.normal));
+            hits += 1;
+        }
+    }
+    assert!(
+        hits > 250,
+        "{kind}: only {hits} of 300 rays aimed at the surface hit it"
+    );
+    let mut none = 0;
+    for (p, err, n) in starts {
+        let max_off = 1e-5 * size.max(p.abs().max_element());
+        for _ in 0..16 {
+            let w = rand_dir(&mut rng);
+            let o = offset_origin(p, err, n, w);
+            let moved = o.distance(p);
+            assert!(
+                moved > 0.0 && moved <= max_off,
+                "{kind}: offset {moved} at {p}"
+            );
+            let h = shape.intersect(&Ray::new(o, w), 0.0, f32::INFINITY);
+            match (expect(o, n, w), h) {
+                (Expect::None, None) => none += 1,
+                (Expect::None, Some(h)) => panic!(
+                    "{kind} (size {size}): self-intersection at t = {} from {p} (n {n}, w {w}, \
+                     error {err})",
+                    h.t
+                ),
+                (Expect::Hit(t), Some(h)) => {
+                    let tol = 1e-4 * size + 1e-5 * t;
+                    assert!(
+                        (h.t - t).abs() <= tol,
+                        "{kind} (size {size}): far hit at t = {}, expected {t} from {p} (n {n}, \
+                         w {w}, moved {moved}, hit {h:?}, shape {shape:?})",
+                        h.t
+                    );
+                }
+                (Expect::Hit(t), None) => {
+                    panic!(
+                        "{kind} (size {size}): lost the far-side hit at t = {t} from {p} (w {w}, \
+                         moved {moved})"
+                    )
+                }
+                (Expect::Unsure, _) => {}
+            }
+        }
+    }
+    assert!(none > 1000, "{kind}: too few rays checked");
+}
+
+/// Random rays around the shape: the enum dispatch returns exactly what `direct` returns.
+pub fn check_dispatch(shape: &Shape, seed: u64, direct: &dyn Fn(&Ray, f32, f32) -> Option<Hit>) {
+    let mut rng = Rng::new(seed, 3);
+    let b = shape.bounds();
+    let size = b.extent().max_element();
+    let mut hits = 0;
+    for _ in 0..4000 {
+        let target = b.min + b.extent() * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let o = target + rand_dir(&mut rng) * size * 2.0 * rng.next_f32();
+        let d = (target - o).normalize_or(Vec3::X);
+        let r = Ray::new(o, d);
+        let (tmin, tmax) = if rng.next_f32() < 0.5 {
+            (0.0, f32::INFINITY)
+        } else {
+            (size * rng.next_f32(), size * 4.0 * rng.next_f32())
+        };
+        let a = shape.intersect(&r, tmin, tmax);
+        assert_eq!(a, direct(&r, tmin, tmax));
+        if let Some(h) = a {
+            assert!(h.t > tmin && h.t < tmax);
+            hits += 1;
+        }
+    }
+    assert!(hits > 100, "{}: only {hits} hits", shape.kind());
+}
+
+/// Roots of `a t^2 + b t + c = 0` (textbook coefficients, stable form), either possibly
+/// non-finite.
+pub fn roots(a: f64, b: f64, c: f64) -> Option<[f64; 2]> {
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let q = -0.5 * (b + disc.sqrt().copysign(b));
+    Some([q / a, c / q])
+}
+
+/// The legitimate far-side hit of a ray spawned at `o` (moved off the surface point with
+/// normal `n`) in direction `w`, given the roots of the surface's equation along the ray and a
+/// predicate on their position (`Some(true)` inside the surface's bounds, `Some(false)`
+/// outside, `None` too close to a boundary to say). `side` is the surface's implicit function
+/// at `o` (positive outside): it must have the sign of `n . w`, i.e. the origin was moved to
+/// the side the ray leaves to; then the root of the surface the ray starts on is negative and
+/// any hit near 0 is self-intersection.
+pub fn expect_from_roots(
+    n: Vec3,
+    w: Vec3,
+    side: f64,
+    roots: Option<[f64; 2]>,
+    inside: &dyn Fn(f64) -> Option<bool>,
+) -> Expect {
+    // The same test as offset_origin's, in f32.
+    let cos = n.dot(w);
+    assert!(
+        if cos >= 0.0 { side > 0.0 } else { side < 0.0 },
+        "offset origin on the wrong side: implicit value {side}, n . w = {cos}"
+    );
+    if cos.abs() < 1e-3 {
+        return Expect::Unsure;
+    }
+    if cos > 0.0 {
+        // Outward from a convex solid's boundary: nothing can be in the way.
+        return Expect::None;
+    }
+    let mut best = f64::INFINITY;
+    for t in roots.into_iter().flatten() {
+        if t <= 0.0 || !t.is_finite() {
+            continue;
+        }
+        match inside(t) {
+            None => return Expect::Unsure,
+            Some(true) => best = best.min(t),
+            Some(false) => {}
+        }
+    }
+    if best.is_finite() {
+        Expect::Hit(best as f32)
+    } else {
+        Expect::None
+    }
+}
+
+/// [`expect_from_roots`] for the cone (or cylinder, `r0 == r1`) from `base` to `top`, solving
+/// `|x_perp|^2 = (r0 + k z)^2` directly in f64.
+pub fn expect_quadric(
+    base: Vec3,
+    top: Vec3,
+    r0: f32,
+    r1: f32,
+    o: Vec3,
+    n: Vec3,
+    w: Vec3,
+) -> Expect {
+    let (b, t) = (base.as_dvec3(), top.as_dvec3());
+    let h = (t - b).length();
+    let ax = (t - b) / h;
+    let k = (r1 as f64 - r0 as f64) / h;
+    let (p, wd) = (o.as_dvec3() - b, w.as_dvec3());
+    let (pz, wz) = (p.dot(ax), wd.dot(ax));
+    let (pp, wp) = (p - ax * pz, wd - ax * wz);
+    let rp = r0 as f64 + k * pz;
+    let qa = wp.length_squared() - k * k * wz * wz;
+    let qb = 2.0 * (pp.dot(wp) - rp * k * wz);
+    let qc = pp.length_squared() - rp * rp;
+    let margin = 1e-5 * h;
+    // The implicit function, scaled to a distance: (rho - r(z)) cos(half-angle).
+    let side = (pp.length() - rp) * h / h.hypot(r1 as f64 - r0 as f64);
+    expect_from_roots(n, w, side, roots(qa, qb, qc), &|t| {
+        let z = pz + t * wz;
+        if z.abs() < margin || (z - h).abs() < margin {
+            None
+        } else {
+            Some(z > 0.0 && z < h)
+        }
+    })
+}
+
+/// Rays aimed at random surface points from all around: every hit point is within its error
+/// bound of the surface (`dist` must be the exact distance, computed in f64).
+pub fn check_hit_error(shape: &Shape, seed: u64, size: f32, dist: &dyn Fn(Vec3) -> f64) {
+    let mut rng = Rng::new(seed, 4);
+    for _ in 0..500 {
+        let target = shape.sample_uniform(rng.next_vec2());
+        assert!(dist(target.point) <= target.error as f64 * 3f64.sqrt());
+        let o = target.point + rand_dir(&mut rng) * size * 3.0;
+        let r = Ray::new(o, (target.point - o).normalize());
+        if let Some(h) = shape.intersect(&r, 0.0, f32::INFINITY) {
+            let d = dist(h.point);
+            assert!(
+                d <= h.error as f64 * 3f64.sqrt(),
+                "{}: hit {} is {d} off the surface, error bound {}",
+                shape.kind(),
+                h.point,
+                h.error
+            );
+        }
+    }
+}
