@@ -9,6 +9,7 @@
 //! camera has a positive image size, a field of view in `(0, 180)` degrees and a non-degenerate
 //! frame (`eye != target`, `up` not parallel to the view direction).
 
+pub mod fixtures;
 pub mod mgf;
 pub mod toml;
 
@@ -81,8 +82,11 @@ pub struct Similarity {
 
 impl Similarity {
     /// The identity.
-    pub const IDENTITY: Similarity =
-        Similarity { scale: 1.0, rotation: glam::Quat::IDENTITY, translation: Vec3::ZERO };
+    pub const IDENTITY: Similarity = Similarity {
+        scale: 1.0,
+        rotation: glam::Quat::IDENTITY,
+        translation: Vec3::ZERO,
+    };
 
     /// Applies the transform to a point.
     pub fn point(&self, p: Vec3) -> Vec3 {
@@ -121,7 +125,11 @@ pub struct SceneError {
 impl SceneError {
     /// An error at `line` of `file`.
     pub fn new(file: impl Into<PathBuf>, line: usize, message: impl Into<String>) -> Self {
-        SceneError { file: file.into(), line, message: message.into() }
+        SceneError {
+            file: file.into(),
+            line,
+            message: message.into(),
+        }
     }
 }
 
@@ -158,7 +166,9 @@ impl Scene {
 
     /// Bounds of all objects.
     pub fn bounds(&self) -> Aabb {
-        self.objects.iter().fold(Aabb::EMPTY, |b, o| b.union(o.shape.bounds()))
+        self.objects
+            .iter()
+            .fold(Aabb::EMPTY, |b, o| b.union(o.shape.bounds()))
     }
 
     /// True when any object's material has a specular, glossy or transmissive lobe.

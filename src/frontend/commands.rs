@@ -1,0 +1,240 @@
+//! What each subcommand does.
+use super::cli::{Cli, Command};
+use crate::accel::Accel;
+use crate::imaging::{compare, read_image, write_image};
+use crate::render::reference::{self, ReferenceParams};
+use crate::scene::Scene;
+use anyhow::{bail, Context, Result};
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting up the thread pool")?;
+    }
+    match cli.command {
+        Command::Info { scene, json } => info(&scene, json),
+        Command::Reference {
+            scene,
+            spp,
+            output,
+            seed,
+            width,
+            height,
+            exposure,
+            stats,
+        } => reference_cmd(
+            &scene,
+            spp,
+            &output,
+            seed,
+            width,
+            height,
+            exposure,
+            stats.as_deref(),
+        ),
+        Command::Compare {
+            reference,
+            test,
+            json,
+        } => compare_cmd(&reference, &test, json),
+    }
+}
+
+fn load(path: &Path) -> Result<Scene> {
+    let scene = Scene::load(path)?;
+    for w in &scene.warnings {
+        eprintln!("radcast: warning: {w}");
+    }
+    Ok(scene)
+}
+
+fn image_size(scene: &Scene, width: Option<u32>, height: Option<u32>) -> Result<(u32, u32)> {
+    let w = width.unwrap_or(scene.camera.width);
+    let h = height.unwrap_or(scene.camera.height);
+    if w == 0 || h == 0 {
+        bail!("image size must be at least 1x1 (got {w}x{h})");
+    }
+    Ok((w, h))
+}
+
+fn info(path: &Path, as_json: bool) -> Result<()> {
+    let t0 = Instant::now();
+    let scene = load(path)?;
+    let load_s = t0.elapsed().as_secs_f64();
+    let mut by_shape: BTreeMap<&str, usize> = BTreeMap::new();
+    for o in &scene.objects {
+        *by_shape.entry(o.shape.kind()).or_default() += 1;
+    }
+    let emitters = scene.emitters();
+    let area: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
+    let b = scene.bounds();
+    let non_diffuse: Vec<&str> = scene
+        .materials
+        .iter()
+        .filter(|m| m.is_non_diffuse())
+        .map(|m| m.name.as_str())
+        .collect();
+    if as_json {
+        let v = json!({
+            "file": path.display().to_string(),
+            "objects": scene.objects.len(),
+            "by_shape": by_shape,
+            "materials": scene.materials.iter().map(|m| &m.name).collect::<Vec<_>>(),
+            "non_diffuse_materials": non_diffuse,
+            "has_non_diffuse": scene.has_non_diffuse(),
+            "emitters": emitters.len(),
+            "surface_area": area,
+            "bounds": { "min": b.min.to_array(), "max": b.max.to_array() },
+            "warnings": scene.warnings.len(),
+            "load_seconds": load_s,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!("scene      {}", path.display());
+    println!("objects    {}", scene.objects.len());
+    for (k, n) in &by_shape {
+        println!("  {k:<9}{n}");
+    }
+    println!("materials  {}", scene.materials.len());
+    for m in &scene.materials {
+        let mut lobes = Vec::new();
+        if m.diffuse.max_element() > 0.0 {
+            lobes.push("diffuse".to_string());
+        }
+        if m.specular.max_element() > 0.0 {
+            lobes.push(format!("specular(alpha {})", m.roughness));
+        }
+        if m.transmission.max_element() > 0.0 {
+            lobes.push(format!("dielectric(ior {}, alpha {})", m.ior, m.roughness));
+        }
+        if m.is_emissive() {
+            lobes.push(format!("emits {:?}", m.emission.to_array()));
+        }
+        println!("  {:<20} {}", m.name, lobes.join(" + "));
+    }
+    println!("emitters   {}", emitters.len());
+    println!(
+        "non-diffuse {}",
+        if non_diffuse.is_empty() {
+            "none".to_string()
+        } else {
+            non_diffuse.join(", ")
+        }
+    );
+    println!("area       {area:.6}");
+    println!(
+        "bounds     {:?} .. {:?}",
+        b.min.to_array(),
+        b.max.to_array()
+    );
+    println!(
+        "camera     eye {:?} target {:?} vfov {} {}x{}",
+        scene.camera.eye.to_array(),
+        scene.camera.target.to_array(),
+        scene.camera.vfov,
+        scene.camera.width,
+        scene.camera.height
+    );
+    println!("warnings   {}", scene.warnings.len());
+    println!("loaded in  {load_s:.3} s");
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn reference_cmd(
+    path: &Path,
+    spp: u32,
+    output: &Path,
+    seed: u64,
+    width: Option<u32>,
+    height: Option<u32>,
+    exposure: f32,
+    stats_path: Option<&Path>,
+) -> Result<()> {
+    if spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    let scene = load(path)?;
+    let (w, h) = image_size(&scene, width, height)?;
+    let t0 = Instant::now();
+    let accel = Accel::build(&scene);
+    let build_s = t0.elapsed().as_secs_f64();
+    let params = ReferenceParams {
+        spp,
+        seed,
+        ..Default::default()
+    };
+    let t1 = Instant::now();
+    let (img, stats) = reference::render(&scene, &accel, w, h, params);
+    let render_s = t1.elapsed().as_secs_f64();
+    write_image(&img, output, exposure)?;
+    let paths_per_s = stats.paths as f64 / render_s;
+    let rays_per_s = (stats.rays + stats.shadow_rays) as f64 / render_s;
+    eprintln!(
+        "reference: {w}x{h} {spp} spp in {render_s:.2} s ({:.2} Mpaths/s, {:.2} Mrays/s: {} rays + {} shadow rays), bvh {build_s:.3} s -> {}",
+        paths_per_s / 1e6,
+        rays_per_s / 1e6,
+        stats.rays,
+        stats.shadow_rays,
+        output.display()
+    );
+    if stats.dropped_samples > 0 {
+        eprintln!(
+            "radcast: warning: {} non-finite path samples were dropped",
+            stats.dropped_samples
+        );
+    }
+    if let Some(sp) = stats_path {
+        let v = json!({
+            "scene": path.display().to_string(),
+            "width": w, "height": h, "spp": spp, "seed": seed,
+            "threads": rayon::current_num_threads(),
+            "bvh_build_seconds": build_s,
+            "render_seconds": render_s,
+            "paths_per_second": paths_per_s,
+            "rays_per_second": rays_per_s,
+            "stats": stats,
+        });
+        std::fs::write(sp, serde_json::to_string_pretty(&v)?)
+            .with_context(|| format!("writing {}", sp.display()))?;
+    }
+    Ok(())
+}
+
+fn compare_cmd(reference: &Path, test: &Path, as_json: bool) -> Result<()> {
+    let r = read_image(reference)?;
+    let t = read_image(test)?;
+    let Some(c) = compare(&r, &t) else {
+        bail!(
+            "image sizes differ: {} is {}x{}, {} is {}x{}",
+            reference.display(),
+            r.width,
+            r.height,
+            test.display(),
+            t.width,
+            t.height
+        );
+    };
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        println!("rmse       {:.6}", c.rmse);
+        println!("relmse     {:.6}", c.rel_mse);
+        println!(
+            "mean ratio {:.4} {:.4} {:.4}",
+            c.mean_ratio[0], c.mean_ratio[1], c.mean_ratio[2]
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,73 @@
+//! Image error metrics.
+use super::Image;
+use serde::Serialize;
+
+/// The difference between a test image and a reference.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Comparison {
+    /// Root mean squared difference over all pixels and channels.
+    pub rmse: f64,
+    /// Relative MSE: `mean(d^2 / (ref^2 + 1e-2))` over all pixels and channels.
+    pub rel_mse: f64,
+    /// Per channel, mean(test) / mean(ref) (1 = same overall brightness).
+    pub mean_ratio: [f64; 3],
+}
+
+/// Compares `test` against `reference`; `None` when the sizes differ.
+pub fn compare(reference: &Image, test: &Image) -> Option<Comparison> {
+    if (reference.width, reference.height) != (test.width, test.height)
+        || reference.pixels.is_empty()
+    {
+        return None;
+    }
+    let mut se = 0.0f64;
+    let mut rel = 0.0f64;
+    let mut sum_ref = [0.0f64; 3];
+    let mut sum_test = [0.0f64; 3];
+    for (r, t) in reference.pixels.iter().zip(&test.pixels) {
+        for c in 0..3 {
+            let (rv, tv) = (r[c] as f64, t[c] as f64);
+            let d = tv - rv;
+            se += d * d;
+            rel += d * d / (rv * rv + 1e-2);
+            sum_ref[c] += rv;
+            sum_test[c] += tv;
+        }
+    }
+    let n = (reference.pixels.len() * 3) as f64;
+    let ratio = |c: usize| {
+        if sum_ref[c] > 0.0 {
+            sum_test[c] / sum_ref[c]
+        } else {
+            f64::NAN
+        }
+    };
+    Some(Comparison {
+        rmse: (se / n).sqrt(),
+        rel_mse: rel / n,
+        mean_ratio: [ratio(0), ratio(1), ratio(2)],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Rgb;
+
+    #[test]
+    fn known_differences() {
+        let mut a = Image::new(2, 1);
+        a.pixels = vec![Rgb::splat(1.0), Rgb::splat(0.0)];
+        let mut b = a.clone();
+        let same = compare(&a, &b).unwrap();
+        assert_eq!(same.rmse, 0.0);
+        assert_eq!(same.rel_mse, 0.0);
+        b.pixels[0] = Rgb::splat(2.0);
+        let c = compare(&a, &b).unwrap();
+        // One of two pixels is off by 1 in all channels: MSE 0.5.
+        assert!((c.rmse - 0.5f64.sqrt()).abs() < 1e-12);
+        assert!((c.rel_mse - 0.5 / 1.01).abs() < 1e-12);
+        assert!((c.mean_ratio[0] - 2.0).abs() < 1e-12);
+        assert!(compare(&a, &Image::new(1, 2)).is_none());
+    }
+}

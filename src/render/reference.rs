@@ -1,0 +1,297 @@
+//! The reference path tracer: unbiased ground truth for every whole-image comparison.
+//!
+//! Unidirectional path tracing with next-event estimation over the area lights and
+//! multiple-importance sampling (power heuristic) between light sampling and BSDF sampling,
+//! Russian roulette after a few bounces, and every material lobe. Caustics seen through a
+//! diffuse surface (L S+ D E paths) are found only by BSDF sampling and converge slowly; that
+//! is expected and is the reason the radiosity-plus-particles method exists.
+//!
+//! Determinism: pixel `i` draws all its samples from stream `i` of the seed, so an image
+//! depends on the seed and the sample count only, never on the thread count or schedule.
+
+use crate::accel::Accel;
+use crate::geometry::{offset_origin, Ray};
+use crate::imaging::Image;
+use crate::material::TransportMode;
+use crate::render::CameraRig;
+use crate::sampling::{power_heuristic, Rng};
+use crate::scene::{ObjectId, Scene};
+use crate::{luminance, Rgb};
+use glam::Vec2;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Settings of a reference render.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReferenceParams {
+    /// Samples (paths) per pixel, >= 1.
+    pub spp: u32,
+    /// Seed of all random choices.
+    pub seed: u64,
+    /// Hard cap on path length (bounces). Russian roulette ends paths long before it in
+    /// ordinary scenes; the cap only guards lossless closed scenes.
+    pub max_depth: u32,
+    /// Bounces before Russian roulette starts.
+    pub rr_depth: u32,
+}
+
+impl Default for ReferenceParams {
+    fn default() -> Self {
+        ReferenceParams {
+            spp: 64,
+            seed: 0,
+            max_depth: 1000,
+            rr_depth: 4,
+        }
+    }
+}
+
+/// Counters of a reference render.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ReferenceStats {
+    /// Paths traced (pixels x spp).
+    pub paths: u64,
+    /// Closest-hit rays cast (camera and bounce rays).
+    pub rays: u64,
+    /// Shadow (occlusion) rays cast.
+    pub shadow_rays: u64,
+    /// Path samples dropped because they were not finite (should stay 0).
+    pub dropped_samples: u64,
+}
+
+impl ReferenceStats {
+    fn add(self, o: Self) -> Self {
+        ReferenceStats {
+            paths: self.paths + o.paths,
+            rays: self.rays + o.rays,
+            shadow_rays: self.shadow_rays + o.shadow_rays,
+            dropped_samples: self.dropped_samples + o.dropped_samples,
+        }
+    }
+}
+
+/// The emitters and the distribution light sampling picks them from (by power).
+pub struct Lights {
+    objects: Vec<ObjectId>,
+    cdf: Vec<f32>,
+    /// Probability of picking each object (indexed by object id; 0 for non-emitters).
+    pick_pdf: Vec<f32>,
+}
+
+impl Lights {
+    /// The emitters of `scene`, weighted by emitted power.
+    pub fn new(scene: &Scene) -> Self {
+        let objects = scene.emitters();
+        let power: Vec<f64> = objects
+            .iter()
+            .map(|&id| {
+                let m = scene.material_of(id);
+                let sides = if m.two_sided_emission { 2.0 } else { 1.0 };
+                luminance(m.emission) as f64
+                    * scene.objects[id.0 as usize].shape.area() as f64
+                    * sides
+            })
+            .collect();
+        let total: f64 = power.iter().sum();
+        let mut cdf = Vec::with_capacity(objects.len());
+        let mut pick_pdf = vec![0.0; scene.objects.len()];
+        let mut acc = 0.0;
+        for (i, &id) in objects.iter().enumerate() {
+            acc += power[i];
+            cdf.push((acc / total) as f32);
+            pick_pdf[id.0 as usize] = (power[i] / total) as f32;
+        }
+        if let Some(last) = cdf.last_mut() {
+            *last = 1.0;
+        }
+        Lights {
+            objects,
+            cdf,
+            pick_pdf,
+        }
+    }
+
+    /// True when the scene has no emitter.
+    pub fn is_empty(&self) -> bool {
+        self.objects.is_empty()
+    }
+
+    /// Picks an emitter with probability proportional to its power.
+    #[inline]
+    pub fn pick(&self, u: f32) -> (ObjectId, f32) {
+        let i = self
+            .cdf
+            .partition_point(|&c| c <= u)
+            .min(self.objects.len() - 1);
+        let id = self.objects[i];
+        (id, self.pick_pdf[id.0 as usize])
+    }
+
+    /// The probability that [`Lights::pick`] returns `id`.
+    #[inline]
+    pub fn pick_pdf(&self, id: ObjectId) -> f32 {
+        self.pick_pdf[id.0 as usize]
+    }
+}
+
+/// Everything a path needs, shared read-only by all threads.
+pub struct Tracer<'a> {
+    scene: &'a Scene,
+    accel: &'a Accel,
+    lights: Lights,
+    params: ReferenceParams,
+}
+
+impl<'a> Tracer<'a> {
+    /// A tracer over a scene and its accelerator.
+    pub fn new(scene: &'a Scene, accel: &'a Accel, params: ReferenceParams) -> Self {
+        Tracer {
+            scene,
+            accel,
+            lights: Lights::new(scene),
+            params,
+        }
+    }
+
+    /// Radiance arriving at the ray's origin along `-ray.dir`. Counts rays into `stats`.
+    pub fn radiance(&self, mut ray: Ray, rng: &mut Rng, stats: &mut ReferenceStats) -> Rgb {
+        let mut l = Rgb::ZERO;
+        let mut beta = Rgb::ONE;
+        // Whether the previous bounce was a delta lobe (or the camera), and its pdf, so
+        // that emission found by BSDF sampling is weighted against light sampling.
+        let mut prev_delta = true;
+        let mut prev_pdf = 0.0f32;
+        for depth in 0..self.params.max_depth {
+            stats.rays += 1;
+            let Some(sh) = self.accel.intersect(&ray, f32::INFINITY) else {
+                break;
+            };
+            let hit = sh.hit;
+            let mat = self.scene.material_of(sh.object);
+            let wo = -ray.dir;
+            let n = hit.normal;
+
+            let le = mat.emitted(n, wo);
+            if le != Rgb::ZERO {
+                let w = if prev_delta {
+                    1.0
+                } else {
+                    let cos_l = n.dot(wo).abs();
+                    let light_pdf = self.lights.pick_pdf(sh.object) * hit.t * hit.t
+                        / (cos_l * self.scene.objects[sh.object.0 as usize].shape.area());
+                    power_heuristic(prev_pdf, light_pdf)
+                };
+                l += beta * le * w;
+            }
+
+            let scatters = mat.diffuse.max_element() > 0.0
+                || mat.specular.max_element() > 0.0
+                || mat.transmission.max_element() > 0.0;
+            if !scatters {
+                break;
+            }
+
+            // Next-event estimation, for materials with any non-delta lobe.
+            if !self.lights.is_empty() && !mat.is_delta_only() {
+                let (lid, pick) = self.lights.pick(rng.next_f32());
+                let shape = &self.scene.objects[lid.0 as usize].shape;
+                let y = shape.sample_uniform(rng.next_vec2());
+                let d = y.point - hit.point;
+                let dist2 = d.length_squared();
+                if dist2 > 0.0 {
+                    let wi = d / dist2.sqrt();
+                    let le = self.scene.material_of(lid).emitted(y.normal, -wi);
+                    let cos_l = y.normal.dot(wi).abs();
+                    if le != Rgb::ZERO && cos_l > 0.0 {
+                        let f = mat.eval(n, wo, wi, TransportMode::Radiance);
+                        if f != Rgb::ZERO {
+                            stats.shadow_rays += 1;
+                            let blocked = self
+                                .accel
+                                .occluded(hit.point, hit.error, n, y.point, y.error, y.normal);
+                            if !blocked {
+                                let light_pdf = pick * dist2 / (cos_l * shape.area());
+                                let w = power_heuristic(light_pdf, mat.pdf(n, wo, wi));
+                                l += beta * f * le * (n.dot(wi).abs() * w / light_pdf);
+                            }
+                        }
+                    }
+                }
+            }
+
+            let Some(s) = mat.sample(
+                n,
+                wo,
+                rng.next_f32(),
+                rng.next_vec2(),
+                TransportMode::Radiance,
+            ) else {
+                break;
+            };
+            beta *= s.weight;
+            prev_delta = s.delta;
+            prev_pdf = s.pdf;
+            if depth + 1 >= self.params.rr_depth {
+                let q = beta.max_element().min(0.95);
+                if q <= 0.0 || rng.next_f32() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+            ray = Ray::new(offset_origin(hit.point, hit.error, n, s.wi), s.wi);
+        }
+        l
+    }
+
+    /// Renders one pixel with all its samples.
+    pub fn pixel(&self, rig: &CameraRig, x: u32, y: u32, stats: &mut ReferenceStats) -> Rgb {
+        let index = y as u64 * rig.width as u64 + x as u64;
+        let mut rng = Rng::new(self.params.seed, index);
+        let mut sum = Rgb::ZERO;
+        for _ in 0..self.params.spp {
+            let p = Vec2::new(x as f32, y as f32) + rng.next_vec2();
+            let c = self.radiance(rig.ray(p), &mut rng, stats);
+            stats.paths += 1;
+            if c.is_finite() {
+                sum += c;
+            } else {
+                stats.dropped_samples += 1;
+            }
+        }
+        sum / self.params.spp as f32
+    }
+
+    /// Renders the whole image in parallel (rows on the current rayon pool).
+    pub fn render(&self, rig: &CameraRig) -> (Image, ReferenceStats) {
+        let rows: Vec<(Vec<Rgb>, ReferenceStats)> = (0..rig.height)
+            .into_par_iter()
+            .map(|y| {
+                let mut st = ReferenceStats::default();
+                let row = (0..rig.width)
+                    .map(|x| self.pixel(rig, x, y, &mut st))
+                    .collect();
+                (row, st)
+            })
+            .collect();
+        let mut img = Image::new(rig.width, rig.height);
+        let mut stats = ReferenceStats::default();
+        for (y, (row, st)) in rows.into_iter().enumerate() {
+            let w = rig.width as usize;
+            img.pixels[y * w..(y + 1) * w].copy_from_slice(&row);
+            stats = stats.add(st);
+        }
+        (img, stats)
+    }
+}
+
+/// Renders `scene` from its camera at `width x height` with the reference path tracer.
+pub fn render(
+    scene: &Scene,
+    accel: &Accel,
+    width: u32,
+    height: u32,
+    params: ReferenceParams,
+) -> (Image, ReferenceStats) {
+    let rig = CameraRig::new(&scene.camera, width, height);
+    Tracer::new(scene, accel, params).render(&rig)
+}
