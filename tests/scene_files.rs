@@ -830,3 +830,42 @@ fn mutations_never_panic_and_errors_point_into_the_file() {
         }
     }
 }
+
+#[test]
+fn import_can_exclude_materials_with_their_objects() {
+    let text = format!(
+        "{HEAD}[[objects]]\nshape = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"white\"\n\
+         [[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\"paint\"]\n"
+    );
+    let s = toml::parse(&text, &manifest("tests/fixtures/inline.toml")).unwrap();
+    assert_eq!(s.objects.len(), 1, "the imported face is dropped");
+    assert_eq!(s.materials.len(), 1, "and its material is not appended");
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+
+    let text = format!(
+        "{HEAD}[[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\"varnish\"]\n"
+    );
+    let s = toml::parse(&text, &manifest("tests/fixtures/inline.toml")).unwrap();
+    assert!(s.warnings[0].contains("has no material \"varnish\""), "{:?}", s.warnings);
+
+    let text = format!(
+        "{HEAD}[[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\"paint\"]\n\
+         [import.materials]\npaint = \"white\"\n"
+    );
+    let e = toml::parse(&text, &manifest("tests/fixtures/inline.toml")).unwrap_err();
+    assert!(e.message.contains("also overrides"), "{e}");
+    assert_eq!(e.line, line_of(&text, "exclude_materials"));
+}
+
+#[test]
+fn camera_exposure_is_optional_and_positive() {
+    let s = toml::parse(&format!("{HEAD}{SPHERE}"), &manifest("inline.toml")).unwrap();
+    assert_eq!(s.camera.exposure, 1.0);
+    let text = format!("{HEAD}{SPHERE}").replace("height = 3\n", "height = 3\nexposure = 0.25\n");
+    let s = toml::parse(&text, &manifest("inline.toml")).unwrap();
+    assert_eq!(s.camera.exposure, 0.25);
+    let text = format!("{HEAD}{SPHERE}").replace("height = 3\n", "height = 3\nexposure = 0\n");
+    let e = toml::parse(&text, &manifest("inline.toml")).unwrap_err();
+    assert_eq!(e.line, line_of(&text, "exposure"));
+    assert!(e.message.contains("must be > 0"), "{e}");
+}

@@ -44,9 +44,9 @@ pub enum Command {
         /// Image height (default: the scene camera's).
         #[arg(long)]
         height: Option<u32>,
-        /// Exposure multiplier for PNG output.
-        #[arg(long, default_value_t = 1.0)]
-        exposure: f32,
+        /// Exposure multiplier for PNG output (default: the scene camera's `exposure`).
+        #[arg(long)]
+        exposure: Option<f32>,
         /// Write the render statistics (paths, rays, throughput) as JSON.
         #[arg(long)]
         stats: Option<PathBuf>,

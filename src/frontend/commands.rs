@@ -61,9 +61,7 @@ fn load(path: &Path) -> Result<Scene> {
 fn image_size(scene: &Scene, width: Option<u32>, height: Option<u32>) -> Result<(u32, u32)> {
     let w = width.unwrap_or(scene.camera.width);
     let h = height.unwrap_or(scene.camera.height);
-    if w == 0 || h == 0 {
-        bail!("image size must be at least 1x1 (got {w}x{h})");
-    }
+    crate::scene::check_image_size(w, h).map_err(anyhow::Error::msg)?;
     Ok((w, h))
 }
 
@@ -159,7 +157,7 @@ fn reference_cmd(
     seed: u64,
     width: Option<u32>,
     height: Option<u32>,
-    exposure: f32,
+    exposure: Option<f32>,
     stats_path: Option<&Path>,
 ) -> Result<()> {
     if spp == 0 {
@@ -178,6 +176,10 @@ fn reference_cmd(
     let t1 = Instant::now();
     let (img, stats) = reference::render(&scene, &accel, w, h, params);
     let render_s = t1.elapsed().as_secs_f64();
+    let exposure = exposure.unwrap_or(scene.camera.exposure);
+    if !(exposure.is_finite() && exposure > 0.0) {
+        bail!("--exposure must be a positive number (got {exposure})");
+    }
     write_image(&img, output, exposure)?;
     let paths_per_s = stats.paths as f64 / render_s;
     let rays_per_s = (stats.rays + stats.shadow_rays) as f64 / render_s;

@@ -90,6 +90,7 @@ mod tests {
             vfov: 39.3,
             width: 64,
             height: 48,
+            exposure: 1.0,
         }
     }
 

@@ -14,6 +14,7 @@ fn camera(eye: Vec3, target: Vec3, vfov: f32, size: u32) -> Camera {
         vfov,
         width: size,
         height: size,
+        exposure: 1.0,
     }
 }
 

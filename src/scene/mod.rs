@@ -42,6 +42,9 @@ pub struct Camera {
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
+    /// Scale applied to radiance before display encoding (PNG, window); 1 by default.
+    /// Scene key `exposure`; `--exposure` on the command line overrides it.
+    pub exposure: f32,
 }
 
 /// One primitive with its material.
@@ -144,6 +147,31 @@ impl fmt::Display for SceneError {
 }
 
 impl std::error::Error for SceneError {}
+
+/// The largest image radcast renders: 16384 pixels on a side and 2^28 pixels in all (about
+/// 3 GiB of float RGB). Larger requests are almost always typos.
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+/// See [`MAX_IMAGE_SIDE`].
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
+
+/// Checks an image size against [`MAX_IMAGE_SIDE`] and [`MAX_IMAGE_PIXELS`]; the error is a
+/// sentence for the user.
+pub fn check_image_size(width: u32, height: u32) -> Result<(), String> {
+    if width == 0 || height == 0 {
+        return Err(format!("image size must be at least 1x1 (got {width}x{height})"));
+    }
+    if width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        return Err(format!(
+            "image size {width}x{height} exceeds the limit of {MAX_IMAGE_SIDE} pixels on a side"
+        ));
+    }
+    if width as u64 * height as u64 > MAX_IMAGE_PIXELS {
+        return Err(format!(
+            "image size {width}x{height} exceeds the limit of {MAX_IMAGE_PIXELS} pixels"
+        ));
+    }
+    Ok(())
+}
 
 impl Scene {
     /// Loads a scene file, choosing the loader by extension (`.toml`, `.mgf`).

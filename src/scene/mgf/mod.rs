@@ -221,6 +221,7 @@ fn camera_for_bounds(lo: DVec3, hi: DVec3) -> Camera {
         vfov: vfov as f32,
         width: 512,
         height: 512,
+        exposure: 1.0,
     }
 }
 

@@ -1,6 +1,7 @@
 //! `[[import]]`: objects and materials of another file (MGF), placed with a similarity.
 
 use super::table::{Ctx, Field, Tbl};
+use super::tree::Node;
 use crate::material::Material;
 use crate::scene::SceneError;
 use crate::scene::{mgf, MaterialId, Object, Similarity};
@@ -24,7 +25,14 @@ pub(super) fn read_imports(
             field.line_of(item),
             format!("[[import]] #{}", i + 1),
         )?;
-        t.only(&["file", "scale", "rotate", "translate", "materials"])?;
+        t.only(&[
+            "file",
+            "scale",
+            "rotate",
+            "translate",
+            "materials",
+            "exclude_materials",
+        ])?;
         let file_f = t.req("file")?;
         let file = file_f.str()?;
         let is_mgf = std::path::Path::new(file)
@@ -82,6 +90,30 @@ pub(super) fn read_imports(
             }
         }
 
+        // Materials whose objects are dropped (e.g. lights the wrapper replaces).
+        let mut excluded: HashMap<&str, usize> = HashMap::new();
+        if let Some(f) = t.get("exclude_materials") {
+            for item in f.array("an array of material names")? {
+                let line = f.line_of(item);
+                match &item.node {
+                    Node::Str(s) => {
+                        if overrides.contains_key(s.as_str()) {
+                            return Err(f.err(format!(
+                                "names \"{s}\", which [import.materials] also overrides"
+                            )));
+                        }
+                        excluded.insert(s.as_str(), line);
+                    }
+                    other => {
+                        return Err(f.err(format!(
+                            "must be an array of material names, found {}",
+                            other.type_name()
+                        )))
+                    }
+                }
+            }
+        }
+
         let xf = Similarity {
             scale,
             rotation,
@@ -89,42 +121,52 @@ pub(super) fn read_imports(
         };
         let imported = mgf::load_objects(&path, &xf)?;
 
-        let mut remap = Vec::with_capacity(imported.materials.len());
+        // Imported material index -> this scene's id; None for excluded materials.
+        let mut remap: Vec<Option<MaterialId>> = Vec::with_capacity(imported.materials.len());
         let mut seen = std::collections::HashSet::new();
         for m in imported.materials {
+            if excluded.contains_key(m.name.as_str()) {
+                seen.insert(m.name.clone());
+                remap.push(None);
+                continue;
+            }
             match overrides.get(m.name.as_str()) {
                 Some(&(id, _)) => {
                     seen.insert(m.name.clone());
-                    remap.push(MaterialId(id as u32));
+                    remap.push(Some(MaterialId(id as u32)));
                 }
                 None => {
-                    remap.push(MaterialId(materials.len() as u32));
+                    remap.push(Some(MaterialId(materials.len() as u32)));
                     materials.push(m);
                 }
             }
         }
         let mut unused: Vec<(&str, usize)> = overrides
             .iter()
-            .filter(|(name, _)| !seen.contains(**name))
             .map(|(name, &(_, line))| (*name, line))
+            .chain(excluded.iter().map(|(name, &line)| (*name, line)))
+            .filter(|(name, _)| !seen.contains(*name))
             .collect();
         unused.sort_by_key(|&(_, line)| line);
         for (name, line) in unused {
             warnings.push(format!(
-                "{}:{line}: {} has no material \"{name}\" to override",
+                "{}:{line}: {} has no material \"{name}\" to override or exclude",
                 cx.file.display(),
                 path.display()
             ));
         }
         for mut o in imported.objects {
-            o.material = *remap.get(o.material.0 as usize).ok_or_else(|| {
+            let slot = remap.get(o.material.0 as usize).ok_or_else(|| {
                 file_f.err(format!(
                     "imports an object with material index {} out of range (a bug in the \
                      importer)",
                     o.material.0
                 ))
             })?;
-            objects.push(o);
+            if let Some(id) = *slot {
+                o.material = id;
+                objects.push(o);
+            }
         }
         warnings.extend(imported.warnings);
     }

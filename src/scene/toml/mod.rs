@@ -172,7 +172,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
 }
 
 fn read_camera(t: &Tbl) -> Result<Camera, SceneError> {
-    t.only(&["eye", "target", "up", "vfov", "width", "height"])?;
+    t.only(&["eye", "target", "up", "vfov", "width", "height", "exposure"])?;
     let eye = t.req("eye")?.vec3()?;
     let target_f = t.req("target")?;
     let target = target_f.vec3()?;
@@ -182,6 +182,16 @@ fn read_camera(t: &Tbl) -> Result<Camera, SceneError> {
     let vfov = vfov_f.f32()?;
     let width = t.req("width")?.positive_u32()?;
     let height = t.req("height")?.positive_u32()?;
+    let exposure = match t.get("exposure") {
+        None => 1.0,
+        Some(f) => {
+            let e = f.f32()?;
+            if e <= 0.0 {
+                return Err(f.err(format!("must be > 0 (got {e})")));
+            }
+            e
+        }
+    };
 
     if !(vfov > 0.0 && vfov < 180.0) {
         return Err(vfov_f.err(format!(
@@ -206,6 +216,7 @@ fn read_camera(t: &Tbl) -> Result<Camera, SceneError> {
         vfov,
         width,
         height,
+        exposure,
     })
 }
 
