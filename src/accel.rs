@@ -8,11 +8,13 @@
 //! Invariant: `shapes[i]` is the shape of object `i` of the scene it was built from, and the
 //! BVH indexes exactly those shapes.
 //!
-//! Scale: obvhs's CwBvh culls nodes whose entry is closer than an *absolute* 1e-4 along the
-//! ray, which would lose hits in small scenes (a scene 1e-3 across). The BVH therefore lives in
-//! coordinates scaled by a power of two (exact in floating point) chosen so that the scene's
-//! largest coordinate is about 1024; the tolerance becomes about one f32 ulp of the scene's
-//! largest coordinate, below what the geometry can resolve anyway.
+//! Scale: obvhs's CwBvh culls every node whose exit along the ray is closer than an *absolute*
+//! 1e-4, which would lose hits near the ray origin (all of them in a scene 1e-3 across, and
+//! those on millimetre details of a large scene). Two measures remove that tolerance:
+//! the BVH lives in coordinates scaled by a power of two (exact in floating point) so that the
+//! scene's largest coordinate is about 1024, and every ray given to obvhs starts
+//! [`BVH_RAY_BACKOFF`] behind its real origin, so that no node the real ray can reach exits
+//! before obvhs's threshold. The intersectors still test the real ray from `t = 0`.
 
 use crate::geometry::{offset_origin, Aabb, Hit, Ray, Shape};
 use crate::scene::{ObjectId, Scene};
@@ -40,6 +42,10 @@ impl Boundable for Bounded {
         self.0
     }
 }
+
+/// How far behind the real origin (in scaled BVH units) rays given to obvhs start: more than
+/// obvhs's 1e-4 node-culling threshold.
+pub const BVH_RAY_BACKOFF: f32 = 4e-4;
 
 /// The power of two that maps a scene whose largest coordinate is `max_abs` to about 1024.
 fn bvh_scale(max_abs: f32) -> f32 {
@@ -107,14 +113,21 @@ impl Accel {
         self.bounds
     }
 
-    /// The ray in BVH coordinates; `t` there is `scale` times the world `t`.
+    /// The ray in BVH coordinates, started [`BVH_RAY_BACKOFF`] early: there,
+    /// `t_bvh = t * scale + BVH_RAY_BACKOFF`.
     fn obvhs_ray(&self, ray: &Ray, tmax: f32) -> obvhs::ray::Ray {
         obvhs::ray::Ray::new(
-            Vec3A::from(ray.origin * self.scale),
+            Vec3A::from(ray.origin * self.scale - ray.dir * BVH_RAY_BACKOFF),
             Vec3A::from(ray.dir),
             0.0,
-            tmax * self.scale,
+            tmax * self.scale + BVH_RAY_BACKOFF,
         )
+    }
+
+    /// BVH `t` of a world `t`.
+    #[inline]
+    fn bvh_t(&self, t: f32) -> f32 {
+        t * self.scale + BVH_RAY_BACKOFF
     }
 
     /// Closest hit with `t` in `(0, tmax)`.
@@ -122,19 +135,22 @@ impl Accel {
         if self.shapes.is_empty() {
             return None;
         }
-        let (scale, inv) = (self.scale, 1.0 / self.scale);
         let mut best: Option<SceneHit> = None;
+        // The bound in world units is tracked here rather than converted back from obvhs's
+        // scaled t, so that `tmax` is honoured exactly.
+        let mut t_best = tmax;
         let mut rh = RayHit::none();
         self.bvh
-            .ray_traverse(self.obvhs_ray(ray, tmax), &mut rh, |r, i| {
+            .ray_traverse(self.obvhs_ray(ray, tmax), &mut rh, |_, i| {
                 let id = self.bvh.primitive_indices[i];
-                match self.shapes[id as usize].intersect(ray, 0.0, r.tmax * inv) {
+                match self.shapes[id as usize].intersect(ray, 0.0, t_best) {
                     Some(hit) => {
+                        t_best = hit.t;
                         best = Some(SceneHit {
                             object: ObjectId(id),
                             hit,
                         });
-                        hit.t * scale
+                        self.bvh_t(hit.t)
                     }
                     None => f32::INFINITY,
                 }
@@ -147,13 +163,13 @@ impl Accel {
         if self.shapes.is_empty() {
             return false;
         }
-        let (scale, inv) = (self.scale, 1.0 / self.scale);
         !self
             .bvh
-            .ray_traverse_miss(self.obvhs_ray(ray, tmax), |r, i| {
+            .ray_traverse_miss(self.obvhs_ray(ray, tmax), |_, i| {
                 let id = self.bvh.primitive_indices[i] as usize;
-                match self.shapes[id].intersect(ray, 0.0, r.tmax * inv) {
-                    Some(hit) => hit.t * scale,
+                match self.shapes[id].intersect(ray, 0.0, tmax) {
+                    // Any hit ends the traversal: report a t obvhs accepts.
+                    Some(_) => 0.0,
                     None => f32::INFINITY,
                 }
             })

@@ -1,7 +1,7 @@
 //! The BVH against a brute-force loop over every shape.
 use glam::Vec3;
 use radcast::accel::Accel;
-use radcast::geometry::{Cone, Cylinder, Disc, Polygon, Quad, Ray, Shape, Sphere};
+use radcast::geometry::{offset_origin, Cone, Cylinder, Disc, Polygon, Quad, Ray, Shape, Sphere};
 use radcast::sampling::{uniform_sphere, Rng};
 
 fn v(r: &mut Rng, scale: f32) -> Vec3 {
@@ -88,4 +88,67 @@ fn empty_scene_hits_nothing() {
     let ray = Ray::new(Vec3::ZERO, Vec3::X);
     assert!(accel.intersect(&ray, f32::INFINITY).is_none());
     assert!(!accel.occluded_ray(&ray, f32::INFINITY));
+}
+
+/// Millimetre shapes near the origin inside a scene 1e4 across: rays spawned on the small
+/// shapes must find their small neighbours (obvhs culls nodes closer than an absolute 1e-4
+/// along the ray unless the accelerator compensates).
+#[test]
+fn small_details_in_a_large_scene_match_brute_force() {
+    let mut r = Rng::new(11, 0);
+    let mut shapes = random_shapes(&mut r, 200, 1e-2);
+    // Walls of a room 2e4 across.
+    let big = 1e4;
+    for (o, u, v) in [
+        (
+            Vec3::new(-big, -big, -big),
+            Vec3::X * 2.0 * big,
+            Vec3::Z * 2.0 * big,
+        ),
+        (
+            Vec3::new(-big, big, -big),
+            Vec3::Z * 2.0 * big,
+            Vec3::X * 2.0 * big,
+        ),
+        (
+            Vec3::new(-big, -big, big),
+            Vec3::X * 2.0 * big,
+            Vec3::Y * 2.0 * big,
+        ),
+    ] {
+        shapes.push(Shape::Quad(Quad::new(o, u, v).unwrap()));
+    }
+    let accel = Accel::from_shapes(shapes.clone());
+    let mut hits = 0;
+    for _ in 0..20_000 {
+        let s = &shapes[(r.next_u32() % 200) as usize];
+        let p = s.sample_uniform(r.next_vec2());
+        let dir = uniform_sphere(r.next_vec2());
+        let ray = Ray::new(offset_origin(p.point, p.error, p.normal, dir), dir);
+        let a = accel.intersect(&ray, f32::INFINITY);
+        let b = accel.intersect_brute(&ray, f32::INFINITY);
+        match (a, b) {
+            (Some(a), Some(b)) => {
+                assert!(
+                    (a.hit.t - b.hit.t).abs() <= 1e-5 * a.hit.t,
+                    "{a:?} vs {b:?}"
+                );
+                if b.hit.t < 1e-2 {
+                    hits += 1;
+                }
+            }
+            (None, None) => {}
+            (a, b) => panic!("bvh {a:?} vs brute {b:?} for {ray:?}"),
+        }
+        // The segment query against the brute-force answer for a point on another shape.
+        let q = shapes[(r.next_u32() % 200) as usize].sample_uniform(r.next_vec2());
+        let d = q.point - ray.origin;
+        let len = d.length();
+        if len > 0.0 {
+            let seg = Ray::new(ray.origin, d / len);
+            let blocked_brute = accel.intersect_brute(&seg, len * (1.0 - 1e-4)).is_some();
+            assert_eq!(accel.occluded_ray(&seg, len * (1.0 - 1e-4)), blocked_brute);
+        }
+    }
+    assert!(hits > 1000, "too few short hits to mean anything: {hits}");
 }
