@@ -8,6 +8,7 @@
 //! - [`material`]: the BSDF lobes and the mixed diffuse/specular/transmissive model.
 //! - [`scene`]: the scene description and its loaders (TOML, MGF).
 //! - [`accel`]: the only user of obvhs; answers closest-hit and occlusion queries.
+//! - [`lights`]: the emitters and the power distribution light is sampled from.
 //! - [`sampling`]: seeded random numbers and warps.
 //! - [`render`]: camera, the reference path tracer.
 //! - [`imaging`]: float images, EXR/PNG I/O, error metrics.
@@ -19,6 +20,7 @@ pub mod accel;
 pub mod frontend;
 pub mod geometry;
 pub mod imaging;
+pub mod lights;
 pub mod material;
 pub mod render;
 pub mod sampling;

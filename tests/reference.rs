@@ -70,3 +70,82 @@ fn same_seed_same_image_whatever_the_thread_count() {
     let (c, _) = three.install(|| render(&scene, &accel, 12, 12, params(4, 10)));
     assert_ne!(a, c);
 }
+
+/// Radiance of the plane of `fixtures::two_disc_lights` at `x`, by quadrature over the discs.
+fn plane_radiance(x: glam::Vec3) -> f64 {
+    let mut sum = 0.0f64;
+    for (i, &(c, r, le)) in fixtures::TWO_DISC_LIGHTS.iter().enumerate() {
+        let n_light = if i < 2 { -1.0f64 } else { 1.0 }; // y component of the disc normal
+        let (nr, nphi) = (200, 200);
+        for a in 0..nr {
+            // Midpoint rule in r^2 (equal-area rings).
+            let rr = r as f64 * ((a as f64 + 0.5) / nr as f64).sqrt();
+            for b in 0..nphi {
+                let phi = 2.0 * std::f64::consts::PI * (b as f64 + 0.5) / nphi as f64;
+                let y = glam::DVec3::new(
+                    c.x as f64 + rr * phi.cos(),
+                    c.y as f64,
+                    c.z as f64 + rr * phi.sin(),
+                );
+                let d = y - x.as_dvec3();
+                let dist2 = d.length_squared();
+                let w = d / dist2.sqrt();
+                let cos_x = w.y.max(0.0);
+                let cos_l = (-w.y * n_light).max(0.0);
+                let da = std::f64::consts::PI * (r as f64).powi(2) / (nr * nphi) as f64;
+                sum += le as f64 * cos_x * cos_l / dist2 * da;
+            }
+        }
+    }
+    0.5 / std::f64::consts::PI * sum
+}
+
+#[test]
+fn disc_lights_of_different_power_one_facing_away_match_quadrature() {
+    let scene = fixtures::two_disc_lights(24);
+    let accel = Accel::build(&scene);
+    let (img, stats) = render(&scene, &accel, 24, 24, params(1024, 5));
+    assert_eq!(stats.dropped_samples, 0);
+    let rig = radcast::render::CameraRig::new(&scene.camera, 24, 24);
+    let (mut sum_r, mut sum_e, mut n) = (0.0f64, 0.0f64, 0);
+    for y in 0..24 {
+        for x in 0..24 {
+            // Only pixels whose centre sees the plane; the jittered samples of edge pixels may
+            // see a light, so keep pixels well inside the plane region.
+            let ray = rig.ray(glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+            let Some(h) = accel.intersect(&ray, f32::INFINITY) else {
+                continue;
+            };
+            if h.object.0 != 0 {
+                continue;
+            }
+            let neighbours_on_plane = [(-0.5f32, -0.5f32), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)]
+                .iter()
+                .all(|&(dx, dy)| {
+                    let r = rig.ray(glam::Vec2::new(x as f32 + 0.5 + dx, y as f32 + 0.5 + dy));
+                    accel
+                        .intersect(&r, f32::INFINITY)
+                        .is_some_and(|h| h.object.0 == 0)
+                });
+            if !neighbours_on_plane {
+                continue;
+            }
+            let expect = plane_radiance(h.hit.point);
+            let got = img.get(x, y).x as f64;
+            // The pixel averages the plane over its footprint; the centre value is close.
+            assert!(
+                (got / expect - 1.0).abs() < 0.15,
+                "pixel ({x},{y}): {got} vs {expect}"
+            );
+            sum_r += got;
+            sum_e += expect;
+            n += 1;
+        }
+    }
+    assert!(n > 300, "too few plane pixels: {n}");
+    assert!(
+        (sum_r / sum_e - 1.0).abs() < 0.01,
+        "mean ratio {}",
+        sum_r / sum_e
+    );
+}

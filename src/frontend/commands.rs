@@ -165,6 +165,10 @@ fn reference_cmd(
     }
     let scene = load(path)?;
     let (w, h) = image_size(&scene, width, height)?;
+    let exposure = exposure.unwrap_or(scene.camera.exposure);
+    if !(exposure.is_finite() && exposure > 0.0) {
+        bail!("--exposure must be a positive number (got {exposure})");
+    }
     let t0 = Instant::now();
     let accel = Accel::build(&scene);
     let build_s = t0.elapsed().as_secs_f64();
@@ -176,10 +180,6 @@ fn reference_cmd(
     let t1 = Instant::now();
     let (img, stats) = reference::render(&scene, &accel, w, h, params);
     let render_s = t1.elapsed().as_secs_f64();
-    let exposure = exposure.unwrap_or(scene.camera.exposure);
-    if !(exposure.is_finite() && exposure > 0.0) {
-        bail!("--exposure must be a positive number (got {exposure})");
-    }
     write_image(&img, output, exposure)?;
     let paths_per_s = stats.paths as f64 / render_s;
     let rays_per_s = (stats.rays + stats.shadow_rays) as f64 / render_s;

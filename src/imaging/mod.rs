@@ -36,13 +36,13 @@ impl Image {
     /// The pixel at column `x`, row `y`.
     #[inline]
     pub fn get(&self, x: u32, y: u32) -> Rgb {
-        self.pixels[(y * self.width + x) as usize]
+        self.pixels[y as usize * self.width as usize + x as usize]
     }
 
     /// Sets the pixel at column `x`, row `y`.
     #[inline]
     pub fn set(&mut self, x: u32, y: u32, c: Rgb) {
-        self.pixels[(y * self.width + x) as usize] = c;
+        self.pixels[y as usize * self.width as usize + x as usize] = c;
     }
 
     /// True when every channel of every pixel is finite.

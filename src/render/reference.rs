@@ -12,11 +12,12 @@
 use crate::accel::Accel;
 use crate::geometry::{offset_origin, Ray};
 use crate::imaging::Image;
+use crate::lights::Lights;
 use crate::material::TransportMode;
 use crate::render::CameraRig;
 use crate::sampling::{power_heuristic, Rng};
-use crate::scene::{ObjectId, Scene};
-use crate::{luminance, Rgb};
+use crate::scene::Scene;
+use crate::Rgb;
 use glam::Vec2;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -70,70 +71,6 @@ impl ReferenceStats {
     }
 }
 
-/// The emitters and the distribution light sampling picks them from (by power).
-pub struct Lights {
-    objects: Vec<ObjectId>,
-    cdf: Vec<f32>,
-    /// Probability of picking each object (indexed by object id; 0 for non-emitters).
-    pick_pdf: Vec<f32>,
-}
-
-impl Lights {
-    /// The emitters of `scene`, weighted by emitted power.
-    pub fn new(scene: &Scene) -> Self {
-        let objects = scene.emitters();
-        let power: Vec<f64> = objects
-            .iter()
-            .map(|&id| {
-                let m = scene.material_of(id);
-                let sides = if m.two_sided_emission { 2.0 } else { 1.0 };
-                luminance(m.emission) as f64
-                    * scene.objects[id.0 as usize].shape.area() as f64
-                    * sides
-            })
-            .collect();
-        let total: f64 = power.iter().sum();
-        let mut cdf = Vec::with_capacity(objects.len());
-        let mut pick_pdf = vec![0.0; scene.objects.len()];
-        let mut acc = 0.0;
-        for (i, &id) in objects.iter().enumerate() {
-            acc += power[i];
-            cdf.push((acc / total) as f32);
-            pick_pdf[id.0 as usize] = (power[i] / total) as f32;
-        }
-        if let Some(last) = cdf.last_mut() {
-            *last = 1.0;
-        }
-        Lights {
-            objects,
-            cdf,
-            pick_pdf,
-        }
-    }
-
-    /// True when the scene has no emitter.
-    pub fn is_empty(&self) -> bool {
-        self.objects.is_empty()
-    }
-
-    /// Picks an emitter with probability proportional to its power.
-    #[inline]
-    pub fn pick(&self, u: f32) -> (ObjectId, f32) {
-        let i = self
-            .cdf
-            .partition_point(|&c| c <= u)
-            .min(self.objects.len() - 1);
-        let id = self.objects[i];
-        (id, self.pick_pdf[id.0 as usize])
-    }
-
-    /// The probability that [`Lights::pick`] returns `id`.
-    #[inline]
-    pub fn pick_pdf(&self, id: ObjectId) -> f32 {
-        self.pick_pdf[id.0 as usize]
-    }
-}
-
 /// Everything a path needs, shared read-only by all threads.
 pub struct Tracer<'a> {
     scene: &'a Scene,
@@ -176,9 +113,10 @@ impl<'a> Tracer<'a> {
                 let w = if prev_delta {
                     1.0
                 } else {
+                    // The solid-angle density light sampling would have had for this point.
                     let cos_l = n.dot(wo).abs();
-                    let light_pdf = self.lights.pick_pdf(sh.object) * hit.t * hit.t
-                        / (cos_l * self.scene.objects[sh.object.0 as usize].shape.area());
+                    let light_pdf =
+                        self.lights.pdf_area(self.scene, sh.object) * hit.t * hit.t / cos_l;
                     power_heuristic(prev_pdf, light_pdf)
                 };
                 l += beta * le * w;
@@ -193,14 +131,15 @@ impl<'a> Tracer<'a> {
 
             // Next-event estimation, for materials with any non-delta lobe.
             if !self.lights.is_empty() && !mat.is_delta_only() {
-                let (lid, pick) = self.lights.pick(rng.next_f32());
-                let shape = &self.scene.objects[lid.0 as usize].shape;
-                let y = shape.sample_uniform(rng.next_vec2());
+                let ls = self
+                    .lights
+                    .sample(self.scene, rng.next_f32(), rng.next_vec2());
+                let y = ls.point;
                 let d = y.point - hit.point;
                 let dist2 = d.length_squared();
                 if dist2 > 0.0 {
                     let wi = d / dist2.sqrt();
-                    let le = self.scene.material_of(lid).emitted(y.normal, -wi);
+                    let le = self.scene.material_of(ls.object).emitted(y.normal, -wi);
                     let cos_l = y.normal.dot(wi).abs();
                     if le != Rgb::ZERO && cos_l > 0.0 {
                         let f = mat.eval(n, wo, wi, TransportMode::Radiance);
@@ -210,7 +149,7 @@ impl<'a> Tracer<'a> {
                                 .accel
                                 .occluded(hit.point, hit.error, n, y.point, y.error, y.normal);
                             if !blocked {
-                                let light_pdf = pick * dist2 / (cos_l * shape.area());
+                                let light_pdf = ls.pdf_area * dist2 / cos_l;
                                 let w = power_heuristic(light_pdf, mat.pdf(n, wo, wi));
                                 l += beta * f * le * (n.dot(wi).abs() * w / light_pdf);
                             }
