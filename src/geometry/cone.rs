@@ -40,8 +40,10 @@ impl Cone {
     /// The truncated cone from (`base`, `base_radius`) to (`top`, `top_radius`).
     ///
     /// Rejects non-finite input, negative radii (`NotPositive`), both radii 0, `base == top`
-    /// (or an axis below the f32 resolution at its position), cones flat to `1e-6` of their
-    /// radius (use a disc), and radii below the f32 resolution at the position.
+    /// (or an axis below the f32 resolution at its position, or below `1e-30`), cones flat to
+    /// `1e-6` of their radius (use a disc), radii below the f32 resolution at the position, and
+    /// cones whose area or bounds are not finite f32 numbers or whose area is below
+    /// `f32::MIN_POSITIVE`.
     pub fn new(
         base: Vec3,
         base_radius: f32,
@@ -85,7 +87,7 @@ impl Cone {
         }
         let (x64, y64, a64) = frame64(t64 - b64);
         let slant = h.hypot(r1 - r0);
-        Ok(Cone {
+        let c = Cone {
             base,
             top,
             base_radius,
@@ -106,7 +108,14 @@ impl Cone {
             slant,
             size: h + rmax,
             scale: pos + h + rmax,
-        })
+        };
+        check_extent(
+            c.area(),
+            c.bounds(),
+            "cone area or bounds",
+            "cone (area below the f32 range)",
+        )?;
+        Ok(c)
     }
 
     /// The centre of the `v = 0` end.
@@ -161,13 +170,12 @@ impl Cone {
     fn surface(&self, c: f64, s: f64, z: f64, uv: Vec2) -> SurfacePoint {
         let radial = self.x64 * c + self.y64 * s;
         let r = (self.r0 + self.k * z).max(0.0);
-        let point = (self.b64 + radial * r + self.a64 * z).as_vec3();
-        SurfacePoint {
-            point,
-            error: rounding_error(point, self.scale),
-            normal: (radial * self.n_rad + self.a64 * self.n_ax).as_vec3(),
+        SurfacePoint::rounded(
+            self.b64 + radial * r + self.a64 * z,
+            self.scale,
+            (radial * self.n_rad + self.a64 * self.n_ax).as_vec3(),
             uv,
-        }
+        )
     }
 
     /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
@@ -186,8 +194,9 @@ impl Cone {
             shift = -to_mid.dot(d) / d.length_squared();
             o += d * shift;
         }
-        let (ox, oy, oz) = (self.x64.dot(o), self.y64.dot(o), self.a64.dot(o));
-        let (dx, dy, dz) = (self.x64.dot(d), self.y64.dot(d), self.a64.dot(d));
+        let o = in_frame(o, self.x64, self.y64, self.a64);
+        let d = in_frame(d, self.x64, self.y64, self.a64);
+        let (ox, oy, oz, dx, dy, dz) = (o.x, o.y, o.z, d.x, d.y, d.z);
         // x^2 + y^2 = (r0 + k z)^2 along the ray: a t^2 + 2 b t + c = 0.
         let k = self.k;
         let ro = self.r0 + k * oz;
@@ -195,47 +204,21 @@ impl Cone {
         let b = ox * dx + oy * dy - k * ro * dz;
         let rho = ox.hypot(oy);
         let c = (rho - ro) * (rho + ro);
-        let (t0, t1) = quadratic_roots(a, b, c, b * b - a * c)?;
-        let (zlo, zhi) = (-EDGE_EPS * self.h64, self.h64 * (1.0 + EDGE_EPS));
-        for t in [t0, t1] {
-            let Some(t32) = accept_t(t + shift, tmin, tmax) else {
-                continue;
-            };
-            let z = oz + dz * t;
-            // Within the height range the radius r0 + k z is >= 0: the right nappe.
-            if !(z >= zlo && z <= zhi) {
-                continue;
-            }
-            // Project onto the surface: radially onto the circle of radius r(z).
-            let (px, py) = (ox + dx * t, oy + dy * t);
-            let pr = px.hypot(py);
-            let (c, s) = if pr > 0.0 {
-                (px / pr, py / pr)
-            } else {
-                (1.0, 0.0)
-            };
-            let z = z.clamp(0.0, self.h64);
+        let roots = quadratic_roots(a, b, c, b * b - a * c)?;
+        // Within the height range the radius r0 + k z is >= 0: only the right nappe is hit.
+        first_axial_hit(roots, shift, o, d, self.h64, tmin, tmax, |c, s, z| {
             let uv = Vec2::new(angle_fraction(s, c), self.v_of_zeta(z / self.h64));
-            let sp = self.surface(c, s, z, uv);
-            return Some(Hit {
-                t: t32,
-                point: sp.point,
-                error: sp.error,
-                normal: sp.normal,
-                uv,
-            });
-        }
-        None
+            self.surface(c, s, z, uv)
+        })
     }
 
     /// Tight axis-aligned bounds of the two end circles (padded by the rounding error).
     pub fn bounds(&self) -> Aabb {
-        let a = self.a64;
-        let e = DVec3::new(1.0 - a.x * a.x, 1.0 - a.y * a.y, 1.0 - a.z * a.z)
-            .max(DVec3::ZERO)
-            .map(f64::sqrt);
-        let t64 = self.b64 + a * self.h64;
-        let (e0, e1) = (e * self.r0, e * self.r1);
+        let t64 = self.b64 + self.a64 * self.h64;
+        let (e0, e1) = (
+            circle_extent(self.a64, self.r0),
+            circle_extent(self.a64, self.r1),
+        );
         let lo = (self.b64 - e0).min(t64 - e1);
         let hi = (self.b64 + e0).max(t64 + e1);
         padded_bounds(lo, hi, self.scale)
@@ -266,11 +249,10 @@ impl Cone {
 
     /// Parameters of `p`: its angle around the axis and the area fraction at its clamped height.
     pub fn uv_of(&self, p: Vec3) -> Vec2 {
-        let o = p.as_dvec3() - self.b64;
-        let (x, y, z) = (self.x64.dot(o), self.y64.dot(o), self.a64.dot(o));
+        let o = in_frame(p.as_dvec3() - self.b64, self.x64, self.y64, self.a64);
         Vec2::new(
-            angle_fraction(y, x),
-            self.v_of_zeta((z / self.h64).clamp(0.0, 1.0)),
+            angle_fraction(o.y, o.x),
+            self.v_of_zeta((o.z / self.h64).clamp(0.0, 1.0)),
         )
     }
 
@@ -476,6 +458,13 @@ mod tests {
         for kind in 0..4 {
             let c = random_cone(&mut rng, 1.0, Vec3::ZERO, kind);
             check_common(&Shape::Cone(c.clone()), 80 + kind as u64, &cone_dist(&c));
+        }
+        for (i, &(size, offset)) in COMMON_SCALES.iter().enumerate() {
+            for kind in 0..4 {
+                let c = random_cone(&mut rng, size, offset, kind);
+                let seed = 90 + 4 * i as u64 + kind as u64;
+                check_common(&Shape::Cone(c.clone()), seed, &cone_dist(&c));
+            }
         }
     }
 

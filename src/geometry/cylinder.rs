@@ -28,7 +28,9 @@ impl Cylinder {
     /// The tube of `radius` from `base` to `top`.
     ///
     /// Rejects non-finite input, `radius <= 0`, `base == top` (or an axis shorter than the f32
-    /// resolution at its position), and radii below that resolution.
+    /// resolution at its position, or than `1e-30`), radii below that resolution, and tubes
+    /// whose area or bounds are not finite f32 numbers or whose area is below
+    /// `f32::MIN_POSITIVE`.
     pub fn new(base: Vec3, top: Vec3, radius: f32) -> Result<Self, GeometryError> {
         check_finite(&base.to_array(), "cylinder base")?;
         check_finite(&top.to_array(), "cylinder top")?;
@@ -52,7 +54,7 @@ impl Cylinder {
             ));
         }
         let (x64, y64, a64) = frame64(t64 - b64);
-        Ok(Cylinder {
+        let c = Cylinder {
             base,
             top,
             radius,
@@ -65,7 +67,14 @@ impl Cylinder {
             h64: h,
             r64: r,
             scale: pos + r + h,
-        })
+        };
+        check_extent(
+            c.area(),
+            c.bounds(),
+            "cylinder area or bounds",
+            "cylinder (area below the f32 range)",
+        )?;
+        Ok(c)
     }
 
     /// The centre of the `v = 0` end.
@@ -102,23 +111,26 @@ impl Cylinder {
     #[inline]
     fn surface(&self, c: f64, s: f64, z: f64, uv: Vec2) -> SurfacePoint {
         let radial = self.x64 * c + self.y64 * s;
-        let point = (self.b64 + radial * self.r64 + self.a64 * z).as_vec3();
-        SurfacePoint {
-            point,
-            error: rounding_error(point, self.scale),
-            normal: radial.as_vec3(),
+        SurfacePoint::rounded(
+            self.b64 + radial * self.r64 + self.a64 * z,
+            self.scale,
+            radial.as_vec3(),
             uv,
-        }
+        )
     }
 
     /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
     /// side. Rays parallel to the axis miss.
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
-        let o = ray.origin.as_dvec3() - self.b64;
-        let d = ray.dir.as_dvec3();
-        let (ox, oy, oz) = (self.x64.dot(o), self.y64.dot(o), self.a64.dot(o));
-        let (dx, dy, dz) = (self.x64.dot(d), self.y64.dot(d), self.a64.dot(d));
+        let o = in_frame(
+            ray.origin.as_dvec3() - self.b64,
+            self.x64,
+            self.y64,
+            self.a64,
+        );
+        let d = in_frame(ray.dir.as_dvec3(), self.x64, self.y64, self.a64);
+        let (ox, oy, dx, dy) = (o.x, o.y, d.x, d.y);
         // The 2D problem |(ox, oy) + t (dx, dy)| = r.
         let a = dx * dx + dy * dy;
         if a == 0.0 {
@@ -132,45 +144,23 @@ impl Cylinder {
         let disc = a * (self.r64 - l) * (self.r64 + l);
         let rho = ox.hypot(oy);
         let c = (rho - self.r64) * (rho + self.r64);
-        let (t0, t1) = quadratic_roots(a, b, c, disc)?;
-        let (zlo, zhi) = (-EDGE_EPS * self.h64, self.h64 * (1.0 + EDGE_EPS));
-        for t in [t0, t1] {
-            let Some(t32) = accept_t(t, tmin, tmax) else {
-                continue;
-            };
-            let z = oz + dz * t;
-            if !(z >= zlo && z <= zhi) {
-                continue;
-            }
-            // Project onto the surface: radially onto the circle, height into [0, h].
-            let (px, py) = (ox + dx * t, oy + dy * t);
-            let pr = px.hypot(py);
-            let (c, s) = (px / pr, py / pr);
-            let z = z.clamp(0.0, self.h64);
-            let uv = Vec2::new(
-                angle_fraction(py, px),
-                ((z / self.h64) as f32).clamp(0.0, 1.0),
-            );
-            let sp = self.surface(c, s, z, uv);
-            return Some(Hit {
-                t: t32,
-                point: sp.point,
-                error: sp.error,
-                normal: sp.normal,
-                uv,
-            });
-        }
-        None
+        let roots = quadratic_roots(a, b, c, disc)?;
+        first_axial_hit(roots, 0.0, o, d, self.h64, tmin, tmax, |c, s, z| {
+            let uv = Vec2::new(angle_fraction(s, c), self.v_of_z(z));
+            self.surface(c, s, z, uv)
+        })
+    }
+
+    /// The height fraction `v` of the height `z`.
+    #[inline]
+    fn v_of_z(&self, z: f64) -> f32 {
+        ((z / self.h64) as f32).clamp(0.0, 1.0)
     }
 
     /// Tight axis-aligned bounds of the two end circles (padded by the rounding error).
     pub fn bounds(&self) -> Aabb {
-        let a = self.a64;
-        let e = DVec3::new(1.0 - a.x * a.x, 1.0 - a.y * a.y, 1.0 - a.z * a.z)
-            .max(DVec3::ZERO)
-            .map(f64::sqrt)
-            * self.r64;
-        let t64 = self.b64 + a * self.h64;
+        let e = circle_extent(self.a64, self.r64);
+        let t64 = self.b64 + self.a64 * self.h64;
         let (lo, hi) = (self.b64.min(t64), self.b64.max(t64));
         padded_bounds(lo - e, hi + e, self.scale)
     }
@@ -189,12 +179,8 @@ impl Cylinder {
 
     /// Parameters of `p`: its angle around the axis and its clamped height fraction.
     pub fn uv_of(&self, p: Vec3) -> Vec2 {
-        let o = p.as_dvec3() - self.b64;
-        let (x, y, z) = (self.x64.dot(o), self.y64.dot(o), self.a64.dot(o));
-        Vec2::new(
-            angle_fraction(y, x),
-            ((z / self.h64) as f32).clamp(0.0, 1.0),
-        )
+        let o = in_frame(p.as_dvec3() - self.b64, self.x64, self.y64, self.a64);
+        Vec2::new(angle_fraction(o.y, o.x), self.v_of_z(o.z))
     }
 
     /// Exact area of the `[u0,u1] x [v0,v1]` part: `area * du * dv` (equal-area map).
@@ -349,6 +335,11 @@ mod tests {
         }
         let c = Cylinder::new(Vec3::ZERO, -Vec3::Z, 0.5).unwrap();
         check_common(&Shape::Cylinder(c.clone()), 62, &cyl_dist(&c));
+        for (i, &(size, offset)) in COMMON_SCALES.iter().enumerate() {
+            let b = offset + rand_dir(&mut rng) * 0.3 * size;
+            let c = Cylinder::new(b, b + rand_dir(&mut rng) * 1.5 * size, 0.6 * size).unwrap();
+            check_common(&Shape::Cylinder(c.clone()), 70 + i as u64, &cyl_dist(&c));
+        }
     }
 
     #[test]

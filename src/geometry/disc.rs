@@ -19,7 +19,6 @@ pub struct Disc {
     n64: DVec3,
     x64: DVec3,
     y64: DVec3,
-    d64: f64,
     r2: f64,
     ri2: f64,
     scale: f64,
@@ -31,7 +30,9 @@ impl Disc {
     /// `normal` need not be unit length (it is normalised) but must be non-zero;
     /// `0 <= inner_radius < radius`. Rejects non-finite input, `radius <= 0`, a zero normal,
     /// an inner radius out of range, rings too thin to resolve (`radius - inner_radius <=
-    /// 1e-6 radius`) and radii below the f32 resolution at the centre's position.
+    /// 1e-6 radius`), radii below the f32 resolution at the centre's position (and at least
+    /// `1e-30`), and discs whose area or bounds are not finite f32 numbers or whose area is
+    /// below `f32::MIN_POSITIVE`.
     pub fn new(
         center: Vec3,
         normal: Vec3,
@@ -73,7 +74,7 @@ impl Disc {
             ));
         }
         let (x64, y64, n64) = frame64(n64 / len);
-        Ok(Disc {
+        let disc = Disc {
             center,
             normal: n64.as_vec3(),
             radius,
@@ -83,11 +84,17 @@ impl Disc {
             n64,
             x64,
             y64,
-            d64: n64.dot(c64),
             r2: r * r,
             ri2: ri * ri,
             scale: pos + r,
-        })
+        };
+        check_extent(
+            disc.area(),
+            disc.bounds(),
+            "disc area or bounds",
+            "disc (area below the f32 range)",
+        )?;
+        Ok(disc)
     }
 
     /// The centre.
@@ -118,13 +125,12 @@ impl Disc {
     /// The point at in-plane coordinates `(x, y)`.
     #[inline]
     fn surface(&self, x: f64, y: f64, uv: Vec2) -> SurfacePoint {
-        let point = (self.c64 + self.x64 * x + self.y64 * y).as_vec3();
-        SurfacePoint {
-            point,
-            error: rounding_error(point, self.scale),
-            normal: self.normal,
+        SurfacePoint::rounded(
+            self.c64 + self.x64 * x + self.y64 * y,
+            self.scale,
+            self.normal,
             uv,
-        }
+        )
     }
 
     #[inline]
@@ -136,39 +142,19 @@ impl Disc {
     /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
-        let o = ray.origin.as_dvec3();
-        let d = ray.dir.as_dvec3();
-        let denom = self.n64.dot(d);
-        if denom == 0.0 {
-            return None; // parallel to the plane
-        }
-        let t = (self.d64 - self.n64.dot(o)) / denom;
-        let t32 = accept_t(t, tmin, tmax)?;
-        let rel = o + d * t - self.c64;
+        let (t32, rel) = plane_hit(ray, self.c64, self.n64, tmin, tmax)?;
         let (x, y) = (self.x64.dot(rel), self.y64.dot(rel));
         let rho2 = x * x + y * y;
         if rho2 > self.r2 * (1.0 + 2.0 * EDGE_EPS) || rho2 < self.ri2 * (1.0 - 2.0 * EDGE_EPS) {
             return None;
         }
         // The point rebuilt from its in-plane coordinates lies on the plane to f64 precision.
-        let sp = self.surface(x, y, self.uv_local(x, y));
-        Some(Hit {
-            t: t32,
-            point: sp.point,
-            error: sp.error,
-            normal: sp.normal,
-            uv: sp.uv,
-        })
+        Some(self.surface(x, y, self.uv_local(x, y)).into_hit(t32))
     }
 
     /// Tight axis-aligned bounds of the outer rim (padded by the rounding error).
     pub fn bounds(&self) -> Aabb {
-        // A circle of radius R with unit normal n extends R sqrt(1 - n_i^2) along axis i.
-        let n = self.n64;
-        let e = DVec3::new(1.0 - n.x * n.x, 1.0 - n.y * n.y, 1.0 - n.z * n.z)
-            .max(DVec3::ZERO)
-            .map(f64::sqrt)
-            * self.radius as f64;
+        let e = circle_extent(self.n64, self.radius as f64);
         padded_bounds(self.c64 - e, self.c64 + e, self.scale)
     }
 
@@ -354,6 +340,13 @@ mod tests {
         for (i, ring) in [false, true].into_iter().enumerate() {
             let d = random_disc(&mut rng, 1.0, Vec3::ZERO, ring);
             check_common(&Shape::Disc(d.clone()), 40 + i as u64, &disc_dist(&d));
+        }
+        for (i, &(size, offset)) in COMMON_SCALES.iter().enumerate() {
+            for (j, ring) in [false, true].into_iter().enumerate() {
+                let d = random_disc(&mut rng, size, offset, ring);
+                let seed = 50 + 2 * i as u64 + j as u64;
+                check_common(&Shape::Disc(d.clone()), seed, &disc_dist(&d));
+            }
         }
         // Axis-aligned normals (the frame's special cases).
         for n in [Vec3::Z, -Vec3::Z, Vec3::X] {

@@ -7,7 +7,9 @@
 //!
 //! Invariants every shape keeps (checked by its constructor, which returns a
 //! [`GeometryError`] otherwise, and by the tests):
-//! - all stored numbers are finite, lengths and areas strictly positive;
+//! - all stored numbers are finite, lengths and areas strictly positive; `area()` is a finite
+//!   f32 above `f32::MIN_POSITIVE`, `bounds()` are finite, and no length is below the f32
+//!   resolution at the shape's position (nor below `1e-30`, at the origin);
 //! - the *front* normal is the one documented per shape (quad: `normalize(u x v)`; polygon:
 //!   counter-clockwise seen from the front; sphere, cylinder, cone: outward; disc: `normal`);
 //!   [`Hit::normal`] and [`SurfacePoint::normal`] always return the front normal, never flipped
@@ -89,6 +91,33 @@ pub struct SurfacePoint {
     pub normal: Vec3,
     /// Surface parameters in `[0,1]^2`.
     pub uv: Vec2,
+}
+
+impl SurfacePoint {
+    /// The point `p`, evaluated in f64 by a shape of error scale `scale` (see
+    /// [`rounding_error`]), rounded to f32 with its error bound.
+    #[inline]
+    fn rounded(p: DVec3, scale: f64, normal: Vec3, uv: Vec2) -> Self {
+        let point = p.as_vec3();
+        SurfacePoint {
+            point,
+            error: rounding_error(point, scale),
+            normal,
+            uv,
+        }
+    }
+
+    /// The hit at ray parameter `t` on this point.
+    #[inline]
+    pub fn into_hit(self, t: f32) -> Hit {
+        Hit {
+            t,
+            point: self.point,
+            error: self.error,
+            normal: self.normal,
+            uv: self.uv,
+        }
+    }
 }
 
 /// Why a shape could not be built.
@@ -355,12 +384,238 @@ fn cross2(a: DVec2, b: DVec2) -> f64 {
     a.x * b.y - a.y * b.x
 }
 
-/// Smallest length that is meaningful at position magnitude `pos` in f32: a few ulps. Shapes
-/// smaller than this cannot be represented and are rejected as degenerate.
+/// Smallest length any shape may have, even at the origin: lengths stay normal f32 numbers
+/// with eight decades to spare for the error bounds and offsets derived from them.
+const MIN_LENGTH: f64 = 1e-30;
+
+/// Smallest length that is meaningful at position magnitude `pos` in f32: a few ulps, and never
+/// below [`MIN_LENGTH`]. Shapes smaller than this cannot be represented and are rejected as
+/// degenerate.
 #[inline]
 fn min_length_at(pos: f64) -> f64 {
-    8.0 * f32::EPSILON as f64 * pos
+    (8.0 * f32::EPSILON as f64 * pos).max(MIN_LENGTH)
+}
+
+/// The check every constructor ends with, on the finished shape: its area must be a finite
+/// f32 above `f32::MIN_POSITIVE` and its bounds finite. `huge` names the shape's area and
+/// bounds for the `NotFinite` error, `tiny` the shape for the `Degenerate` one.
+fn check_extent(
+    area: f32,
+    bounds: Aabb,
+    huge: &'static str,
+    tiny: &'static str,
+) -> Result<(), GeometryError> {
+    let finite_bounds = bounds.min.is_finite() && bounds.max.is_finite();
+    if !area.is_finite() || !finite_bounds {
+        return Err(GeometryError::NotFinite(huge));
+    }
+    if area <= f32::MIN_POSITIVE {
+        return Err(GeometryError::Degenerate(tiny));
+    }
+    Ok(())
+}
+
+/// Half-extents along the world axes of a circle of `radius` with unit normal `n`: the circle
+/// reaches `radius sqrt(1 - n_i^2)` along axis `i`.
+#[inline]
+fn circle_extent(n: DVec3, radius: f64) -> DVec3 {
+    (DVec3::ONE - n * n).max(DVec3::ZERO).map(f64::sqrt) * radius
+}
+
+/// `v` in the orthonormal frame `(x, y, z)`.
+#[inline]
+fn in_frame(v: DVec3, x: DVec3, y: DVec3, z: DVec3) -> DVec3 {
+    DVec3::new(x.dot(v), y.dot(v), z.dot(v))
+}
+
+/// Intersection of a ray with the plane through `origin` with unit normal `n`: the ray
+/// parameter (accepted as by [`accept_t`]) and the hit point relative to `origin`, in f64.
+/// Rays parallel to the plane miss.
+#[inline]
+fn plane_hit(ray: &Ray, origin: DVec3, n: DVec3, tmin: f32, tmax: f32) -> Option<(f32, DVec3)> {
+    let o = ray.origin.as_dvec3();
+    let d = ray.dir.as_dvec3();
+    let denom = n.dot(d);
+    if denom == 0.0 {
+        return None;
+    }
+    // n . (origin - o) rather than a stored plane offset minus n . o: no cancellation between
+    // two large numbers when the plane and the ray origin are both far from the world origin.
+    let t = n.dot(origin - o) / denom;
+    let t32 = accept_t(t, tmin, tmax)?;
+    Some((t32, o + d * t - origin))
+}
+
+/// The first hit, among the roots `t0 <= t1` of a tube or cone about the z axis of a local
+/// frame, that lies in `(tmin, tmax)` and between heights 0 and `h` (within [`EDGE_EPS`]).
+///
+/// `o` and `d` are the ray's origin and direction in that frame; the roots are parameters
+/// along `o + t d`, and `shift` is added to them to give the parameter along the caller's ray.
+/// `surface(cos, sin, z)` builds the surface point at the angle of the hit and its height
+/// clamped to `[0, h]` (the hit projected onto the surface).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn first_axial_hit(
+    (t0, t1): (f64, f64),
+    shift: f64,
+    o: DVec3,
+    d: DVec3,
+    h: f64,
+    tmin: f32,
+    tmax: f32,
+    surface: impl Fn(f64, f64, f64) -> SurfacePoint,
+) -> Option<Hit> {
+    let (zlo, zhi) = (-EDGE_EPS * h, h * (1.0 + EDGE_EPS));
+    for t in [t0, t1] {
+        let Some(t32) = accept_t(t + shift, tmin, tmax) else {
+            continue;
+        };
+        let z = o.z + d.z * t;
+        if !(z >= zlo && z <= zhi) {
+            continue;
+        }
+        // Project onto the surface: radially onto the circle at that height.
+        let (px, py) = (o.x + d.x * t, o.y + d.y * t);
+        let pr = px.hypot(py);
+        let (c, s) = if pr > 0.0 {
+            (px / pr, py / pr)
+        } else {
+            (1.0, 0.0)
+        };
+        return Some(surface(c, s, z.clamp(0.0, h)).into_hit(t32));
+    }
+    None
 }
 
 #[cfg(test)]
 mod testutil;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every shape kind (two for polygons and discs) at `size`, centred at the origin.
+    fn all_at(size: f32) -> Vec<(&'static str, Result<Vec<Shape>, GeometryError>)> {
+        let one = |r: Result<Shape, GeometryError>| r.map(|s| vec![s]);
+        let (x, y, z) = (Vec3::X * size, Vec3::Y * size, Vec3::Z * size);
+        let hexagon: Vec<Vec3> = (0..6)
+            .map(|i| {
+                let (s, c) = (i as f32 * std::f32::consts::TAU / 6.0).sin_cos();
+                x * c + y * s
+            })
+            .collect();
+        vec![
+            (
+                "quad",
+                one(Quad::new(-(x + y) * 0.5, x, y).map(Shape::Quad)),
+            ),
+            (
+                "polygon",
+                one(Polygon::new(&[-x, -y, x, y]).map(Shape::Polygon)),
+            ),
+            (
+                "split polygon",
+                Polygon::split_convex(&hexagon)
+                    .map(|v| v.into_iter().map(Shape::Polygon).collect()),
+            ),
+            (
+                "sphere",
+                one(Sphere::new(Vec3::ZERO, size).map(Shape::Sphere)),
+            ),
+            (
+                "cylinder",
+                one(Cylinder::new(-z * 0.5, z * 0.5, size).map(Shape::Cylinder)),
+            ),
+            (
+                "cone",
+                one(Cone::new(-z * 0.5, size, z * 0.5, 0.0).map(Shape::Cone)),
+            ),
+            (
+                "disc",
+                one(Disc::new(Vec3::ZERO, Vec3::Z, size, 0.0).map(Shape::Disc)),
+            ),
+            (
+                "ring",
+                one(Disc::new(Vec3::ZERO, Vec3::ONE, size, 0.5 * size).map(Shape::Disc)),
+            ),
+        ]
+    }
+
+    /// Built shapes keep the documented invariants; rejected ones say why with `Degenerate` or
+    /// `NotFinite`. Returns how many kinds were built and how many rejected.
+    fn check_at(size: f32) -> (usize, usize) {
+        let (mut built, mut rejected) = (0, 0);
+        for (kind, r) in all_at(size) {
+            match r {
+                Ok(shapes) => {
+                    assert!(!shapes.is_empty(), "{kind} at size {size}: no pieces");
+                    for s in shapes {
+                        let a = s.area();
+                        assert!(
+                            a.is_finite() && a > f32::MIN_POSITIVE,
+                            "{kind} at size {size}: area {a}"
+                        );
+                        let b = s.bounds();
+                        assert!(
+                            b.is_valid() && b.min.is_finite() && b.max.is_finite(),
+                            "{kind} at size {size}: bounds {b:?}"
+                        );
+                        let sp = s.at_uv(Vec2::splat(0.5));
+                        assert!(
+                            sp.point.is_finite() && b.contains(sp.point),
+                            "{kind} {size}"
+                        );
+                        assert!(sp.error.is_finite() && sp.error > 0.0, "{kind} {size}");
+                        let whole = s.area_of_uv_rect(0.0, 1.0, 0.0, 1.0);
+                        assert!(whole.is_finite() && whole > 0.0, "{kind} {size}: {whole}");
+                    }
+                    built += 1;
+                }
+                Err(GeometryError::Degenerate(_) | GeometryError::NotFinite(_)) => rejected += 1,
+                Err(e) => panic!("{kind} at size {size}: unexpected error {e:?}"),
+            }
+        }
+        (built, rejected)
+    }
+
+    #[test]
+    fn extreme_sizes_at_the_origin() {
+        let kinds = all_at(1.0).len();
+        // Representable sizes are all accepted.
+        for size in [1e-18, 1e-6, 1.0, 1e6, 1e18] {
+            assert_eq!(check_at(size), (kinds, 0), "size {size}");
+        }
+        // At 1e19 the area of some shapes (4 pi r^2 > f32::MAX) overflows; from 1e20 on, of
+        // every shape. Tiny shapes have areas that underflow f32.
+        let (built, rejected) = check_at(1e19);
+        assert!(built > 0 && rejected > 0, "{built} {rejected}");
+        for size in [1e20, 1e25, 1e30, 1e-25, 1e-30, 1e-35, 1e-38] {
+            assert_eq!(check_at(size), (0, kinds), "size {size}");
+        }
+        // The reported errors name the shape.
+        assert_eq!(
+            Sphere::new(Vec3::ZERO, 1e19),
+            Err(GeometryError::NotFinite("sphere area or bounds"))
+        );
+        assert_eq!(
+            Sphere::new(Vec3::ZERO, 1e-25),
+            Err(GeometryError::Degenerate(
+                "sphere (area below the f32 range)"
+            ))
+        );
+        // Bounds beyond the f32 range (a radius that f32 resolves there is also huge).
+        assert_eq!(
+            Sphere::new(Vec3::splat(3e38), 1e33),
+            Err(GeometryError::NotFinite("sphere area or bounds"))
+        );
+        // The length floor applies at the origin: a unit-area quad with an edge of 1e-31.
+        assert!(matches!(
+            Quad::new(Vec3::ZERO, Vec3::X * 1e-31, Vec3::Y * 1e31),
+            Err(GeometryError::Degenerate(_))
+        ));
+        assert!(matches!(
+            Cylinder::new(Vec3::ZERO, Vec3::Z * 1e31, 1e-31),
+            Err(GeometryError::Degenerate(_))
+        ));
+    }
+}

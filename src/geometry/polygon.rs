@@ -139,8 +139,9 @@ impl Polygon {
     ///
     /// Errors: `Invalid` for fewer than 3 or more than 4 vertices (use
     /// [`Polygon::split_convex`] for larger polygons); `NotFinite`; `Degenerate` for zero area
-    /// or repeated consecutive vertices; `NonPlanar` when a vertex is more than `1e-4` of the
-    /// diameter off the plane; `NonConvex(i)` when the outline turns the wrong way at vertex
+    /// or repeated consecutive vertices, or an area below `f32::MIN_POSITIVE` (`NotFinite`
+    /// when the area or bounds overflow f32); `NonPlanar` when a vertex is more than `1e-4` of
+    /// the diameter off the plane; `NonConvex(i)` when the outline turns the wrong way at vertex
     /// `i` or winds more than once.
     pub fn new(vertices: &[Vec3]) -> Result<Self, GeometryError> {
         if vertices.len() > 4 {
@@ -156,7 +157,7 @@ impl Polygon {
         } else {
             &[0, 1, 2, 3]
         };
-        Ok(Self::from_planar(&pl, idx))
+        Self::from_planar(&pl, idx).checked()
     }
 
     /// Validates a planar convex polygon of any number `n >= 3` of vertices as a whole (same
@@ -165,19 +166,45 @@ impl Polygon {
     /// polygon's plane exactly, so their common edges match. Pieces of zero area (runs of
     /// collinear vertices) are left out.
     pub fn split_convex(vertices: &[Vec3]) -> Result<Vec<Polygon>, GeometryError> {
+        let pieces = Self::split_convex_indexed(vertices)?;
+        Ok(pieces.into_iter().map(|(p, _)| p).collect())
+    }
+
+    /// [`Polygon::split_convex`], returning with each piece the indices into `vertices` of its
+    /// vertices (in the piece's order).
+    pub fn split_convex_indexed(
+        vertices: &[Vec3],
+    ) -> Result<Vec<(Polygon, Vec<usize>)>, GeometryError> {
         let pl = validate(vertices)?;
         let n = vertices.len();
-        let mut out = Vec::with_capacity(n / 2);
+        let mut fan = Vec::with_capacity(n / 2);
         let mut k = 1;
         while k + 2 < n {
-            out.push(Self::from_planar(&pl, &[0, k, k + 1, k + 2]));
+            fan.push(vec![0, k, k + 1, k + 2]);
             k += 2;
         }
         if k + 1 < n {
-            out.push(Self::from_planar(&pl, &[0, k, k + 1]));
+            fan.push(vec![0, k, k + 1]);
         }
-        out.retain(|p| p.area > 1e-12 * pl.diam * pl.diam);
+        let mut out = Vec::with_capacity(fan.len());
+        for idx in fan {
+            let p = Self::from_planar(&pl, &idx);
+            if p.area > 1e-12 * pl.diam * pl.diam {
+                out.push((p.checked()?, idx));
+            }
+        }
         Ok(out)
+    }
+
+    /// `self` if its area and bounds are within the f32 range (see [`check_extent`]).
+    fn checked(self) -> Result<Self, GeometryError> {
+        check_extent(
+            self.area(),
+            self.bounds(),
+            "polygon area or bounds",
+            "polygon (area below the f32 range)",
+        )?;
+        Ok(self)
     }
 
     /// The piece of the validated polygon `pl` with vertices `idx` (3 or 4 of them, convex).
@@ -241,13 +268,12 @@ impl Polygon {
     /// The surface point at plane coordinates `p`.
     #[inline]
     fn surface(&self, p: DVec2, uv: Vec2) -> SurfacePoint {
-        let point = (self.c64 + self.x64 * p.x + self.y64 * p.y).as_vec3();
-        SurfacePoint {
-            point,
-            error: rounding_error(point, self.scale),
-            normal: self.n64.as_vec3(),
+        SurfacePoint::rounded(
+            self.c64 + self.x64 * p.x + self.y64 * p.y,
+            self.scale,
+            self.n64.as_vec3(),
             uv,
-        }
+        )
     }
 
     /// Inverse of the bilinear map at plane coordinates `p`, clamped to `[0,1]^2`.
@@ -301,15 +327,7 @@ impl Polygon {
     /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
-        let o = ray.origin.as_dvec3();
-        let d = ray.dir.as_dvec3();
-        let denom = self.n64.dot(d);
-        if denom == 0.0 {
-            return None; // parallel to the plane
-        }
-        let t = self.n64.dot(self.c64 - o) / denom;
-        let t32 = accept_t(t, tmin, tmax)?;
-        let rel = o + d * t - self.c64;
+        let (t32, rel) = plane_hit(ray, self.c64, self.n64, tmin, tmax)?;
         let p = DVec2::new(self.x64.dot(rel), self.y64.dot(rel));
         // Inside every edge; for a triangle the edge q2 -> q3 is zero and always passes.
         for i in 0..4 {
@@ -319,14 +337,7 @@ impl Polygon {
             }
         }
         // The point rebuilt from plane coordinates lies on the plane to f64 precision.
-        let sp = self.surface(p, self.uv_2d(p));
-        Some(Hit {
-            t: t32,
-            point: sp.point,
-            error: sp.error,
-            normal: sp.normal,
-            uv: sp.uv,
-        })
+        Some(self.surface(p, self.uv_2d(p)).into_hit(t32))
     }
 
     /// Axis-aligned bounds of the vertices (padded by the rounding error).
@@ -610,6 +621,21 @@ mod tests {
         }
         let t = Polygon::new(&random_convex(&mut rng, 3, 1.0, Vec3::ZERO)).unwrap();
         check_common(&Shape::Polygon(t.clone()), 33, &poly_dist(&t));
+        for (i, &(size, offset)) in COMMON_SCALES.iter().enumerate() {
+            let p = good_quad(&mut rng, size, offset);
+            check_common(&Shape::Polygon(p.clone()), 40 + i as u64, &poly_dist(&p));
+            // A well-shaped triangle: near the apex (v -> 1) u is ill-conditioned by 1 / (1 - v)
+            // already, and a sliver would multiply that by its aspect ratio.
+            let t = loop {
+                let t = Polygon::new(&random_convex(&mut rng, 3, size, offset)).unwrap();
+                let w = t.vertices();
+                let diam = (w[1] - w[0]).length().max((w[2] - w[1]).length());
+                if t.area() > 0.2 * diam.max((w[0] - w[2]).length()).powi(2) {
+                    break t;
+                }
+            };
+            check_common(&Shape::Polygon(t.clone()), 50 + i as u64, &poly_dist(&t));
+        }
         let s = Polygon::new(&square()).unwrap();
         check_common(&Shape::Polygon(s.clone()), 34, &poly_dist(&s));
         // A strong trapezoid (density ratio ~10 across it) and a quad with a straight angle

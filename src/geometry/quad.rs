@@ -17,8 +17,6 @@ pub struct Quad {
     u64: DVec3,
     v64: DVec3,
     n64: DVec3,
-    /// Plane offset: `n64 . x == d64` on the surface.
-    d64: f64,
     /// Dual vectors: `s = du . (p - origin)`, `t = dv . (p - origin)` for in-plane `p`.
     du: DVec3,
     dv: DVec3,
@@ -30,7 +28,9 @@ impl Quad {
     /// The parallelogram spanned by `u` and `v` at `origin`.
     ///
     /// Rejects non-finite input and zero-area parallelograms (a zero edge, or edges parallel to
-    /// within `1e-6` rad, or edges too short to be resolved in f32 at the quad's position).
+    /// within `1e-6` rad, or edges too short to be resolved in f32 at the quad's position, and
+    /// never shorter than `1e-30`), and quads whose area or bounds are not finite f32 numbers or
+    /// whose area is below `f32::MIN_POSITIVE`.
     pub fn new(origin: Vec3, u: Vec3, v: Vec3) -> Result<Self, GeometryError> {
         check_finite(&origin.to_array(), "quad origin")?;
         check_finite(&u.to_array(), "quad u")?;
@@ -46,7 +46,7 @@ impl Quad {
         }
         let n64 = c / lc;
         let inv = 1.0 / (lc * lc);
-        Ok(Quad {
+        let q = Quad {
             origin,
             u,
             v,
@@ -56,11 +56,17 @@ impl Quad {
             u64,
             v64,
             n64,
-            d64: n64.dot(o64),
             du: v64.cross(c) * inv,
             dv: c.cross(u64) * inv,
             scale: pos + lu + lv,
-        })
+        };
+        check_extent(
+            q.area(),
+            q.bounds(),
+            "quad area or bounds",
+            "quad (area below the f32 range)",
+        )?;
+        Ok(q)
     }
 
     /// The corner at `(s, t) = (0, 0)`.
@@ -98,18 +104,16 @@ impl Quad {
         self.o64 + self.u64 * s + self.v64 * t
     }
 
+    /// The surface point at `(s, t)` in `[0,1]^2`, reporting parameters `uv`.
+    #[inline]
+    fn surface(&self, s: f64, t: f64, uv: Vec2) -> SurfacePoint {
+        SurfacePoint::rounded(self.point64(s, t), self.scale, self.normal, uv)
+    }
+
     /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
-        let o = ray.origin.as_dvec3();
-        let d = ray.dir.as_dvec3();
-        let denom = self.n64.dot(d);
-        if denom == 0.0 {
-            return None; // parallel to the plane
-        }
-        let t = (self.d64 - self.n64.dot(o)) / denom;
-        let t32 = accept_t(t, tmin, tmax)?;
-        let rel = o + d * t - self.o64;
+        let (t32, rel) = plane_hit(ray, self.o64, self.n64, tmin, tmax)?;
         let s = self.du.dot(rel);
         let r = self.dv.dot(rel);
         let lo = -EDGE_EPS;
@@ -119,14 +123,10 @@ impl Quad {
         }
         let (s, r) = (s.clamp(0.0, 1.0), r.clamp(0.0, 1.0));
         // The point from the parametric form: on the plane to f64 precision.
-        let point = self.point64(s, r).as_vec3();
-        Some(Hit {
-            t: t32,
-            point,
-            error: rounding_error(point, self.scale),
-            normal: self.normal,
-            uv: Vec2::new(s as f32, r as f32),
-        })
+        Some(
+            self.surface(s, r, Vec2::new(s as f32, r as f32))
+                .into_hit(t32),
+        )
     }
 
     /// Axis-aligned bounds of the four corners (padded by the rounding error).
@@ -151,13 +151,7 @@ impl Quad {
     /// The point `origin + s u + t v` at `uv = (s, t)` (clamped to `[0,1]^2`).
     pub fn at_uv(&self, uv: Vec2) -> SurfacePoint {
         let uv = uv.clamp(Vec2::ZERO, Vec2::ONE);
-        let point = self.point64(uv.x as f64, uv.y as f64).as_vec3();
-        SurfacePoint {
-            point,
-            error: rounding_error(point, self.scale),
-            normal: self.normal,
-            uv,
-        }
+        self.surface(uv.x as f64, uv.y as f64, uv)
     }
 
     /// `(s, t)` of the projection of `p` onto the plane, clamped to `[0,1]^2`.
@@ -309,6 +303,12 @@ mod tests {
         for i in 0..3 {
             let q = random_quad(&mut rng, 1.0, Vec3::ZERO);
             check_common(&Shape::Quad(q.clone()), 100 + i, &|p| {
+                plane_distance(p, q.origin(), q.normal())
+            });
+        }
+        for (i, &(size, offset)) in COMMON_SCALES.iter().enumerate() {
+            let q = random_quad(&mut rng, size, offset);
+            check_common(&Shape::Quad(q.clone()), 110 + i as u64, &|p| {
                 plane_distance(p, q.origin(), q.normal())
             });
         }

@@ -19,8 +19,10 @@ pub struct Sphere {
 impl Sphere {
     /// The sphere of `radius > 0` around `center`.
     ///
-    /// Rejects non-finite input, radii `<= 0`, and radii below the f32 resolution at the
-    /// centre's position (a few ulps of its largest coordinate).
+    /// Rejects non-finite input, radii `<= 0`, radii below the f32 resolution at the
+    /// centre's position (a few ulps of its largest coordinate, and at least `1e-30`), and
+    /// spheres whose area or bounds are not finite f32 numbers or whose area is below
+    /// `f32::MIN_POSITIVE`.
     pub fn new(center: Vec3, radius: f32) -> Result<Self, GeometryError> {
         check_finite(&center.to_array(), "sphere center")?;
         check_finite(&[radius], "sphere radius")?;
@@ -37,13 +39,20 @@ impl Sphere {
                 "sphere (radius below f32 resolution)",
             ));
         }
-        Ok(Sphere {
+        let s = Sphere {
             center,
             radius,
             c64,
             r64: radius as f64,
             scale: pos + radius as f64,
-        })
+        };
+        check_extent(
+            s.area(),
+            s.bounds(),
+            "sphere area or bounds",
+            "sphere (area below the f32 range)",
+        )?;
+        Ok(s)
     }
 
     /// The centre.
@@ -59,13 +68,7 @@ impl Sphere {
     /// The surface point, error and normal in direction `n` (unit, relative to the centre).
     #[inline]
     fn surface(&self, n: DVec3, uv: Vec2) -> SurfacePoint {
-        let point = (self.c64 + n * self.r64).as_vec3();
-        SurfacePoint {
-            point,
-            error: rounding_error(point, self.scale),
-            normal: n.as_vec3(),
-            uv,
-        }
+        SurfacePoint::rounded(self.c64 + n * self.r64, self.scale, n.as_vec3(), uv)
     }
 
     /// `(u, v)` of the unit direction `n`.
@@ -104,14 +107,7 @@ impl Sphere {
         let (t, t32) = t?;
         // Project the hit onto the sphere: c + r normalize(p - c).
         let n = (o + d * t).normalize();
-        let sp = self.surface(n, Self::uv_of_dir(n));
-        Some(Hit {
-            t: t32,
-            point: sp.point,
-            error: sp.error,
-            normal: sp.normal,
-            uv: sp.uv,
-        })
+        Some(self.surface(n, Self::uv_of_dir(n)).into_hit(t32))
     }
 
     /// Axis-aligned bounds `center +- radius` (padded by the rounding error).
@@ -301,6 +297,11 @@ mod tests {
     fn common_properties() {
         let s = Sphere::new(Vec3::new(0.3, -0.2, 0.1), 0.8).unwrap();
         check_common(&Shape::Sphere(s.clone()), 1, &sphere_dist(&s));
+        for (i, &(size, offset)) in COMMON_SCALES.iter().enumerate() {
+            let c = offset + Vec3::new(0.3, -0.2, 0.1) * size;
+            let s = Sphere::new(c, 0.8 * size).unwrap();
+            check_common(&Shape::Sphere(s.clone()), 2 + i as u64, &sphere_dist(&s));
+        }
     }
 
     #[test]

@@ -13,6 +13,14 @@ pub const SCALES: [(f32, Vec3); 6] = [
     (10.0, Vec3::new(-1e4, 5e3, 2e3)),
 ];
 
+/// `(size, offset)` pairs [`check_common`] runs at besides size ~1 at the origin: tiny, huge,
+/// and off-centre by several times the size.
+pub const COMMON_SCALES: [(f32, Vec3); 3] = [
+    (1e-3, Vec3::ZERO),
+    (1e4, Vec3::ZERO),
+    (0.5, Vec3::new(4.0, -3.0, 2.0)),
+];
+
 /// Uniform random unit vector.
 pub fn rand_dir(rng: &mut Rng) -> Vec3 {
     crate::sampling::uniform_sphere(rng.next_vec2()).normalize()
@@ -68,7 +76,8 @@ fn jacobian(shape: &Shape, uv: Vec2) -> f64 {
 /// Checks (u, v) round trips, points on the surface and in bounds, area bookkeeping,
 /// `area_of_uv_rect` against a Monte-Carlo integral of the area density, and uniformity of
 /// `sample_uniform` by a chi-square test over an 8x8 (u, v) grid. `dist` is the analytic distance
-/// of a point from the (unbounded) surface. The shape should have size ~1 near the origin.
+/// of a point from the (unbounded) surface. Tolerances are relative to the shape's size, plus
+/// a few ulps of its position (see [`COMMON_SCALES`]).
 pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
     let mut rng = Rng::new(seed, 1);
     let kind = shape.kind();
@@ -78,6 +87,10 @@ pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
     let size = b.extent().max_element();
     let periodic = !matches!(shape, Shape::Quad(_) | Shape::Polygon(_));
     let on_tol = 1e-6 * size.max(b.max_abs()) as f64;
+    // The f32 resolution at the shape's position, relative to its size: what rounding the
+    // points to f32 costs in (u, v), on top of the inversions' own error.
+    let res = 64.0 * f32::EPSILON * b.max_abs() / size;
+    let (uv_tol, p_tol) = (1e-4 + res, (1e-4 + res) * size);
 
     // uv -> point -> uv in the interior.
     for _ in 0..2000 {
@@ -96,8 +109,8 @@ pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
         assert!(sp.error > 0.0 && sp.error < 1e-5 * size.max(b.max_abs()));
         let back = shape.uv_of(sp.point);
         assert!(
-            du_circ(back.x, uv.x, periodic) < 1e-4 && (back.y - uv.y).abs() < 1e-4,
-            "{kind}: uv_of(at_uv({uv})) = {back}"
+            du_circ(back.x, uv.x, periodic) < uv_tol && (back.y - uv.y).abs() < uv_tol,
+            "{kind}: uv_of(at_uv({uv})) = {back} (size {size}, bounds {b:?})"
         );
     }
 
@@ -105,10 +118,7 @@ pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
     for _ in 0..2000 {
         let p = shape.sample_uniform(rng.next_vec2()).point;
         let q = shape.at_uv(shape.uv_of(p)).point;
-        assert!(
-            p.distance(q) <= 1e-4 * size,
-            "{kind}: at_uv(uv_of({p})) = {q}"
-        );
+        assert!(p.distance(q) <= p_tol, "{kind}: at_uv(uv_of({p})) = {q}");
     }
 
     // The grid of rectangles covers the whole area exactly.
@@ -180,7 +190,7 @@ pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
         assert!((0.0..=1.0).contains(&sp.uv.x) && (0.0..=1.0).contains(&sp.uv.y));
         let at = shape.at_uv(sp.uv);
         assert!(
-            at.point.distance(sp.point) <= 1e-4 * size,
+            at.point.distance(sp.point) <= p_tol,
             "{kind}: sample uv inconsistent"
         );
         assert!(at.normal.dot(sp.normal) > 0.999);

@@ -28,8 +28,11 @@
 //!   visible normals (Heitz 2018). These are single-scattering models: rough lobes lose some
 //!   energy (about 5% for the mirror at alpha 0.2, 50% at alpha 1, normal incidence).
 //! - The rough dielectric is Walter et al. 2007. Roughness below [`SMOOTH_ALPHA`] is treated
-//!   as perfectly smooth, and an ior within [`PASS_THROUGH_IOR`] of 1 makes the dielectric the
-//!   delta pass-through `wi = -wo` whatever the roughness (equal media do not bend light).
+//!   as perfectly smooth, and so is any roughness when the ior is within [`PASS_THROUGH_IOR`]
+//!   of 1 (nearly equal media hardly bend or scatter light): the lobe is then the smooth
+//!   dielectric, Fresnel reflection plus refraction with the real ior, which for ior 1 is
+//!   exactly the pass-through `wi = -wo` and otherwise within about `PASS_THROUGH_IOR` rad
+//!   of it, except near grazing angles (where the refracted ray bends, or reflects totally).
 //! - Lobe selection: probability proportional to the lobe's weight averaged over the RGB
 //!   channels ([`Material::lobe_probabilities`]); the dielectric reflects or refracts with
 //!   the Fresnel probability, reusing the rescaled lobe-selection number.
@@ -326,8 +329,9 @@ impl Material {
     }
 
     /// True when the dielectric lobe is a delta lobe: roughness below [`SMOOTH_ALPHA`], or an
-    /// ior within [`PASS_THROUGH_IOR`] of 1 (a rough interface between equal media does not
-    /// bend light, so it is the pass-through `wi = -wo` whatever the roughness).
+    /// ior within [`PASS_THROUGH_IOR`] of 1 (a rough interface between nearly equal media
+    /// hardly bends light, so it is treated as smooth whatever the roughness: sampled with
+    /// exact Fresnel and refracted with the real ior, not forced to `wi = -wo`).
     pub fn transmission_is_delta(&self) -> bool {
         self.roughness < SMOOTH_ALPHA || self.ior - 1.0 < PASS_THROUGH_IOR
     }
@@ -502,7 +506,9 @@ impl Material {
 /// the lobe, and the result is indistinguishable from a mirror. Same threshold as pbrt-v4.
 pub const SMOOTH_ALPHA: f32 = 1e-3;
 
-/// A dielectric with `ior - 1` below this is a pass-through interface (delta lobe).
+/// A dielectric with `ior - 1` below this is treated as smooth (a delta lobe) whatever its
+/// roughness. It still reflects and refracts with its real ior: only at ior 1 exactly is it
+/// the pure pass-through `wi = -wo`.
 pub const PASS_THROUGH_IOR: f32 = 1e-4;
 
 /// Directions whose `|cos|` with the normal is below this are treated as lying in the tangent

@@ -1,8 +1,12 @@
 //! Mapping MGF geometry to radcast primitives, in f64 world coordinates.
 //!
-//! - `f`: a planar convex face becomes one polygon (<= 4 vertices; a parallelogram becomes a
-//!   [`Quad`]) or a fan of convex quadrilaterals and a triangle. Non-convex, seamed or
-//!   non-planar faces are ear-clipped into triangles in their best-fit plane (Newell normal).
+//! - `f`: a face is first handed to [`Polygon::split_convex`], which validates planarity and
+//!   convexity with the geometry module's own (scale-invariant) tolerances and splits it into
+//!   convex pieces that share one plane, so the pieces meet without cracks. A face of four
+//!   vertices that is exactly a parallelogram in f32 becomes a [`Quad`] instead. Only faces the
+//!   geometry module finds non-convex or non-planar (and seamed faces, which are non-convex)
+//!   are ear-clipped into triangles in their best-fit plane (Newell normal about the
+//!   centroid).
 //! - `fh`: holes are bridged into the outer contour (a seam to the nearest visible vertex),
 //!   then the result is ear-clipped.
 //! - `prism`: two caps (as faces) and one parallelogram per edge.
@@ -10,18 +14,19 @@
 //! - `sph`, `cyl`, `cone`, `ring`: the analytic primitives, unchanged.
 
 use crate::geometry::{Cone, Cylinder, Disc, GeometryError, Polygon, Quad, Shape, Sphere};
-use glam::{DVec2, DVec3};
+use glam::{DVec2, DVec3, Vec3};
 
 /// Cone bands a torus is cut into (around the tube cross-section). A multiple of 4 that is not
 /// a multiple of 8 would produce flat bands; 16 never produces a flat or a cylindrical band.
 pub(super) const TORUS_BANDS: usize = 16;
 
-/// Relative non-planarity (distance off the best-fit plane / face size) up to which a face is
-/// treated as planar and may become a convex polygon rather than triangles.
-pub(super) const PLANAR_TOLERANCE: f64 = 1e-5;
-
 /// Relative non-planarity above which the loader warns.
 pub(super) const NONPLANAR_WARNING: f64 = 1e-2;
+
+/// Consecutive face vertices closer than this fraction of the face size are merged: twice the
+/// geometry module's repeated-vertex tolerance, so that rounding to f32 cannot turn a face the
+/// loader keeps into one [`Polygon::split_convex`] rejects as degenerate.
+const MERGE_DISTANCE: f64 = 2e-6;
 
 /// A primitive in world coordinates (f64 until the final conversion).
 #[derive(Clone, Debug, PartialEq)]
@@ -32,8 +37,14 @@ pub(super) enum Prim {
         u: DVec3,
         v: DVec3,
     },
-    /// Convex planar polygon, 3 or 4 vertices, counter-clockwise seen from the front.
+    /// A triangle of an ear-clipped face, counter-clockwise seen from the front.
     Polygon(Vec<DVec3>),
+    /// A convex piece of a face, already validated (and sharing its plane with the face's
+    /// other pieces), with its vertices as given.
+    Piece {
+        polygon: Polygon,
+        vertices: Vec<DVec3>,
+    },
     Sphere {
         center: DVec3,
         radius: f64,
@@ -62,70 +73,42 @@ impl Prim {
     pub fn is_planar(&self) -> bool {
         matches!(
             self,
-            Prim::Quad { .. } | Prim::Polygon(_) | Prim::Disc { .. }
+            Prim::Quad { .. } | Prim::Polygon(_) | Prim::Piece { .. } | Prim::Disc { .. }
         )
     }
 
-    /// The radcast shapes for this primitive. A 4-vertex polygon the geometry module rejects
-    /// (its planarity or convexity test is stricter than ours) is retried as two triangles.
+    /// The radcast shape for this primitive.
     pub fn to_shapes(&self) -> Result<Vec<Shape>, GeometryError> {
         let f = |v: DVec3| v.as_vec3();
-        Ok(match self {
-            Prim::Quad { origin, u, v } => match Quad::new(f(*origin), f(*u), f(*v)) {
-                Ok(q) => vec![Shape::Quad(q)],
-                Err(_) => {
-                    let (a, b, c, d) = (*origin, *origin + *u, *origin + *u + *v, *origin + *v);
-                    return Prim::Polygon(vec![a, b, c, d]).to_shapes();
-                }
-            },
+        let shape = match self {
+            Prim::Quad { origin, u, v } => Shape::Quad(Quad::new(f(*origin), f(*u), f(*v))?),
             Prim::Polygon(p) => {
                 let v: Vec<_> = p.iter().map(|x| f(*x)).collect();
-                match Polygon::new(&v) {
-                    Ok(poly) => vec![Shape::Polygon(poly)],
-                    Err(e) if v.len() == 4 => {
-                        let t1 = Polygon::new(&[v[0], v[1], v[2]]);
-                        let t2 = Polygon::new(&[v[0], v[2], v[3]]);
-                        match (t1, t2) {
-                            (Ok(a), Ok(b)) => vec![Shape::Polygon(a), Shape::Polygon(b)],
-                            (Ok(a), Err(_)) | (Err(_), Ok(a)) => vec![Shape::Polygon(a)],
-                            _ => return Err(e),
-                        }
-                    }
-                    Err(e) => return Err(e),
-                }
+                Shape::Polygon(Polygon::new(&v)?)
             }
+            Prim::Piece { polygon, .. } => Shape::Polygon(polygon.clone()),
             Prim::Sphere { center, radius } => {
-                vec![Shape::Sphere(Sphere::new(f(*center), *radius as f32)?)]
+                Shape::Sphere(Sphere::new(f(*center), *radius as f32)?)
             }
             Prim::Cylinder { base, top, radius } => {
-                vec![Shape::Cylinder(Cylinder::new(
-                    f(*base),
-                    f(*top),
-                    *radius as f32,
-                )?)]
+                Shape::Cylinder(Cylinder::new(f(*base), f(*top), *radius as f32)?)
             }
             Prim::Cone { base, r0, top, r1 } => {
-                vec![Shape::Cone(Cone::new(
-                    f(*base),
-                    *r0 as f32,
-                    f(*top),
-                    *r1 as f32,
-                )?)]
+                Shape::Cone(Cone::new(f(*base), *r0 as f32, f(*top), *r1 as f32)?)
             }
             Prim::Disc {
                 center,
                 normal,
                 radius,
                 inner,
-            } => {
-                vec![Shape::Disc(Disc::new(
-                    f(*center),
-                    f(*normal),
-                    *radius as f32,
-                    *inner as f32,
-                )?)]
-            }
-        })
+            } => Shape::Disc(Disc::new(
+                f(*center),
+                f(*normal),
+                *radius as f32,
+                *inner as f32,
+            )?),
+        };
+        Ok(vec![shape])
     }
 }
 
@@ -136,6 +119,8 @@ pub(super) struct FaceOut {
     pub pieces: Vec<Prim>,
     /// Largest distance of a vertex from the best-fit plane, relative to the face size.
     pub nonplanarity: f64,
+    /// The face was ear-clipped into triangles (not convex, not planar, or with holes).
+    pub triangulated: bool,
     /// A hole could not be bridged and was dropped.
     pub dropped_holes: usize,
 }
@@ -152,10 +137,11 @@ pub(super) fn decompose_face(outer: &[DVec3], holes: &[Vec<DVec3>]) -> Result<Fa
         return Err("all vertices coincide".into());
     }
     let eps = diag * 1e-9;
-    let outer = dedup(outer, eps);
+    let merge = diag * MERGE_DISTANCE;
+    let outer = dedup(outer, merge);
     let holes: Vec<Vec<DVec3>> = holes
         .iter()
-        .map(|h| dedup(h, eps))
+        .map(|h| dedup(h, merge))
         .filter(|h| h.len() >= 3)
         .collect();
     if outer.len() < 3 {
@@ -167,32 +153,43 @@ pub(super) fn decompose_face(outer: &[DVec3], holes: &[Vec<DVec3>]) -> Result<Fa
         return Err("zero area".into());
     }
     let n = normal / (2.0 * area);
-    let centre = outer.iter().copied().sum::<DVec3>() / outer.len() as f64;
+    let centre = centroid(&outer);
     let dev = outer
         .iter()
         .chain(holes.iter().flatten())
         .map(|p| n.dot(*p - centre).abs())
         .fold(0.0, f64::max);
-    let nonplanarity = dev / diag;
-    // A right-handed basis (u, v, n): counter-clockwise about n is positive area in (u, v).
+    let mut out = FaceOut {
+        nonplanarity: dev / diag,
+        ..FaceOut::default()
+    };
+    if holes.is_empty() {
+        let v: Vec<Vec3> = outer.iter().map(|p| p.as_vec3()).collect();
+        match Polygon::split_convex_indexed(&v) {
+            Ok(pieces) => {
+                out.pieces = match parallelogram(&v) {
+                    Some(q) if pieces.len() == 1 => vec![q],
+                    _ => pieces
+                        .into_iter()
+                        .map(|(polygon, idx)| Prim::Piece {
+                            polygon,
+                            vertices: idx.into_iter().map(|i| outer[i]).collect(),
+                        })
+                        .collect(),
+                };
+                return Ok(out);
+            }
+            Err(GeometryError::NonConvex(_) | GeometryError::NonPlanar { .. }) => {}
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+    // General case: bridge holes, then ear-clip in the best-fit plane. A right-handed basis
+    // (u, v, n): counter-clockwise about n is positive area in (u, v).
+    out.triangulated = true;
     let u = n.any_orthonormal_vector();
     let v = n.cross(u);
     let to2 = |p: &DVec3| DVec2::new(u.dot(*p - centre), v.dot(*p - centre));
     let eps2 = diag * diag * 1e-12;
-
-    let mut out = FaceOut {
-        nonplanarity,
-        ..FaceOut::default()
-    };
-    if holes.is_empty() && nonplanarity <= PLANAR_TOLERANCE {
-        let simplified = drop_collinear(&outer, &outer.iter().map(to2).collect::<Vec<_>>(), eps2);
-        let p2: Vec<DVec2> = simplified.iter().map(to2).collect();
-        if simplified.len() >= 3 && is_convex(&p2, eps2) && !has_repeats(&simplified, eps) {
-            out.pieces = convex_fan(&simplified);
-            return Ok(out);
-        }
-    }
-    // General case: bridge holes, then ear-clip.
     let mut poly: Vec<DVec3> = outer;
     let mut holes: Vec<Vec<DVec3>> = holes
         .into_iter()
@@ -227,6 +224,24 @@ pub(super) fn decompose_face(outer: &[DVec3], holes: &[Vec<DVec3>]) -> Result<Fa
     Ok(out)
 }
 
+/// The face `v` (four f32 vertices) as a quad, if it is one exactly: the quad's corners must
+/// round to the very vertices, so it meets the neighbouring faces where they do.
+fn parallelogram(v: &[Vec3]) -> Option<Prim> {
+    if v.len() != 4 {
+        return None;
+    }
+    (0..4).find_map(|r| {
+        let c = [v[r], v[(r + 1) % 4], v[(r + 2) % 4], v[(r + 3) % 4]];
+        let (u, w) = (c[1] - c[0], c[3] - c[0]);
+        let q = Quad::new(c[0], u, w).ok()?;
+        (q.corners() == c).then(|| Prim::Quad {
+            origin: c[0].as_dvec3(),
+            u: u.as_dvec3(),
+            v: w.as_dvec3(),
+        })
+    })
+}
+
 /// Removes consecutive (cyclic) duplicates.
 fn dedup(p: &[DVec3], eps: f64) -> Vec<DVec3> {
     let mut out: Vec<DVec3> = Vec::with_capacity(p.len());
@@ -241,101 +256,33 @@ fn dedup(p: &[DVec3], eps: f64) -> Vec<DVec3> {
     out
 }
 
-/// Newell's area vector: twice the area times the unit normal (right-hand rule).
-pub(super) fn newell(p: &[DVec3]) -> DVec3 {
-    let mut n = DVec3::ZERO;
-    for i in 0..p.len() {
-        let a = p[i];
-        let b = p[(i + 1) % p.len()];
-        n += a.cross(b);
-    }
-    n
+/// The mean of the vertices.
+fn centroid(p: &[DVec3]) -> DVec3 {
+    p.iter().copied().sum::<DVec3>() / p.len() as f64
 }
 
-fn cross2(a: DVec2, b: DVec2) -> f64 {
-    a.x * b.y - a.y * b.x
+/// Newell's area vector: twice the area times the unit normal (right-hand rule). Computed
+/// about the centroid, so that it keeps its precision far from the origin.
+pub(super) fn newell(p: &[DVec3]) -> DVec3 {
+    let c = centroid(p);
+    (0..p.len())
+        .map(|i| (p[i] - c).cross(p[(i + 1) % p.len()] - c))
+        .sum()
 }
 
 fn signed_area(p: &[DVec2]) -> f64 {
     (0..p.len())
-        .map(|i| cross2(p[i], p[(i + 1) % p.len()]))
+        .map(|i| p[i].perp_dot(p[(i + 1) % p.len()]))
         .sum::<f64>()
         * 0.5
 }
 
-/// Drops vertices where the contour goes straight on (they add nothing but pieces).
-fn drop_collinear(p3: &[DVec3], p2: &[DVec2], eps2: f64) -> Vec<DVec3> {
-    let n = p2.len();
-    (0..n)
-        .filter(|&i| {
-            let a = p2[(i + n - 1) % n];
-            let b = p2[i];
-            let c = p2[(i + 1) % n];
-            let straight = cross2(b - a, c - b).abs() <= eps2 && (b - a).dot(c - b) > 0.0;
-            !straight
-        })
-        .map(|i| p3[i])
-        .collect()
-}
-
-/// Strictly convex, counter-clockwise and winding once.
-fn is_convex(p: &[DVec2], eps2: f64) -> bool {
-    let n = p.len();
-    let mut turning = 0.0;
-    for i in 0..n {
-        let a = p[(i + n - 1) % n];
-        let b = p[i];
-        let c = p[(i + 1) % n];
-        let (e0, e1) = (b - a, c - b);
-        if cross2(e0, e1) <= eps2 {
-            return false;
-        }
-        turning += cross2(e0, e1).atan2(e0.dot(e1));
-    }
-    (turning - std::f64::consts::TAU).abs() < 1e-6
-}
-
-fn has_repeats(p: &[DVec3], eps: f64) -> bool {
-    (0..p.len()).any(|i| (i + 1..p.len()).any(|j| p[i].distance(p[j]) <= eps))
-}
-
-/// Convex pieces of a convex polygon: quads (v0, vk, vk+1, vk+2) and possibly one triangle.
-fn convex_fan(p: &[DVec3]) -> Vec<Prim> {
-    let mut pieces = Vec::new();
-    let mut k = 1;
-    while k + 1 < p.len() {
-        if k + 2 < p.len() {
-            pieces.push(piece(&[p[0], p[k], p[k + 1], p[k + 2]]));
-            k += 2;
-        } else {
-            pieces.push(piece(&[p[0], p[k], p[k + 1]]));
-            k += 1;
-        }
-    }
-    pieces
-}
-
-/// A 3- or 4-vertex convex piece; parallelograms become quads.
-fn piece(p: &[DVec3]) -> Prim {
-    if p.len() == 4 {
-        let size = (p[2] - p[0]).length().max((p[3] - p[1]).length());
-        if (p[0] + p[2] - p[1] - p[3]).length() <= size * 1e-7 {
-            return Prim::Quad {
-                origin: p[0],
-                u: p[1] - p[0],
-                v: p[3] - p[0],
-            };
-        }
-    }
-    Prim::Polygon(p.to_vec())
-}
-
 /// Proper intersection of segments (a, b) and (c, d) in 2D (touching does not count).
 fn segments_cross(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
-    let d1 = cross2(b - a, c - a);
-    let d2 = cross2(b - a, d - a);
-    let d3 = cross2(d - c, a - c);
-    let d4 = cross2(d - c, b - c);
+    let d1 = (b - a).perp_dot(c - a);
+    let d2 = (b - a).perp_dot(d - a);
+    let d3 = (d - c).perp_dot(a - c);
+    let d4 = (d - c).perp_dot(b - c);
     d1 * d2 < 0.0 && d3 * d4 < 0.0
 }
 
@@ -393,7 +340,7 @@ fn ear_clip(p: &[DVec2], eps2: f64) -> Vec<[usize; 3]> {
         let m = idx.len();
         k %= m;
         let (a, b, c) = (idx[(k + m - 1) % m], idx[k], idx[(k + 1) % m]);
-        let cr = cross2(p[b] - p[a], p[c] - p[b]);
+        let cr = (p[b] - p[a]).perp_dot(p[c] - p[b]);
         if cr.abs() <= eps2 {
             // Straight on or a spike of a seam: drop the vertex, no area lost.
             idx.remove(k);
@@ -419,20 +366,20 @@ fn ear_clip(p: &[DVec2], eps2: f64) -> Vec<[usize; 3]> {
                 .max_by(|&i, &j| {
                     let c = |i: usize| {
                         let (a, b, c) = (idx[(i + m - 1) % m], idx[i], idx[(i + 1) % m]);
-                        cross2(p[b] - p[a], p[c] - p[b])
+                        (p[b] - p[a]).perp_dot(p[c] - p[b])
                     };
                     c(i).total_cmp(&c(j))
                 })
                 .unwrap_or(0);
             let (a, b, c) = (idx[(best + m - 1) % m], idx[best], idx[(best + 1) % m]);
-            if cross2(p[b] - p[a], p[c] - p[b]) > eps2 {
+            if (p[b] - p[a]).perp_dot(p[c] - p[b]) > eps2 {
                 tris.push([a, b, c]);
             }
             idx.remove(best);
             misses = 0;
         }
     }
-    if idx.len() == 3 && cross2(p[idx[1]] - p[idx[0]], p[idx[2]] - p[idx[1]]) > eps2 {
+    if idx.len() == 3 && (p[idx[1]] - p[idx[0]]).perp_dot(p[idx[2]] - p[idx[1]]) > eps2 {
         tris.push([idx[0], idx[1], idx[2]]);
     }
     tris
@@ -440,7 +387,9 @@ fn ear_clip(p: &[DVec2], eps2: f64) -> Vec<[usize; 3]> {
 
 /// Inside or on the boundary of the counter-clockwise triangle (a, b, c).
 fn in_triangle(q: DVec2, a: DVec2, b: DVec2, c: DVec2, eps2: f64) -> bool {
-    cross2(b - a, q - a) >= -eps2 && cross2(c - b, q - b) >= -eps2 && cross2(a - c, q - c) >= -eps2
+    (b - a).perp_dot(q - a) >= -eps2
+        && (c - b).perp_dot(q - b) >= -eps2
+        && (a - c).perp_dot(q - c) >= -eps2
 }
 
 /// Side parallelograms of a prism whose base `p` (world, counter-clockwise about its normal)
@@ -493,6 +442,7 @@ mod tests {
         match p {
             Prim::Quad { u, v, .. } => u.cross(*v).length(),
             Prim::Polygon(v) => newell(v).length() * 0.5,
+            Prim::Piece { vertices, .. } => newell(vertices).length() * 0.5,
             _ => unreachable!(),
         }
     }
@@ -501,6 +451,7 @@ mod tests {
         match p {
             Prim::Quad { u, v, .. } => u.cross(*v).normalize(),
             Prim::Polygon(v) => newell(v).normalize(),
+            Prim::Piece { vertices, .. } => newell(vertices).normalize(),
             _ => unreachable!(),
         }
     }
@@ -576,7 +527,67 @@ mod tests {
         let p = vec![DVec3::ZERO, DVec3::X, DVec3::new(1., 1., 0.5), DVec3::Y];
         let f = decompose_face(&p, &[]).unwrap();
         assert!(f.nonplanarity > NONPLANAR_WARNING);
+        assert!(f.triangulated);
         assert_eq!(f.pieces.len(), 2);
+    }
+
+    #[test]
+    fn planar_faces_far_from_the_origin_are_not_triangulated() {
+        // A square of 1/64 m (exact in f32) at (1e4, -1e4, 1e4): Newell about the raw
+        // coordinates would measure it non-planar.
+        let c = DVec3::new(1e4, -1e4, 1e4);
+        let s = 1.0 / 64.0;
+        let sq: Vec<DVec3> = [(0., 0.), (s, 0.), (s, s), (0., s)]
+            .iter()
+            .map(|&(x, y)| c + DVec3::new(x, y, 0.0))
+            .collect();
+        let f = decompose_face(&sq, &[]).unwrap();
+        assert!(
+            !f.triangulated && f.nonplanarity < 1e-12,
+            "{}",
+            f.nonplanarity
+        );
+        assert_eq!(f.pieces.len(), 1);
+        assert!(matches!(f.pieces[0], Prim::Quad { .. }));
+        assert!((normal(&f.pieces[0]) - DVec3::Z).length() < 1e-12);
+        // A tilted convex hexagon there, 20 m across (its f32 vertices are within 1e-4 of its
+        // size of a plane): convex pieces sharing one exact plane.
+        let (u, v) = (DVec3::new(0.6, 0.0, 0.8), DVec3::Y);
+        let hex: Vec<DVec3> = (0..6)
+            .map(|i| {
+                let (sn, cs) = (i as f64 * std::f64::consts::TAU / 6.0).sin_cos();
+                c + u * (10.0 * cs) + v * (10.0 * sn)
+            })
+            .collect();
+        let f = decompose_face(&hex, &[]).unwrap();
+        assert!(!f.triangulated);
+        assert_eq!(f.pieces.len(), 2);
+        let shapes: Vec<Shape> = f
+            .pieces
+            .iter()
+            .flat_map(|p| p.to_shapes().unwrap())
+            .collect();
+        let n0 = shapes[0].at_uv(glam::Vec2::splat(0.5)).normal;
+        assert!(shapes
+            .iter()
+            .all(|s| s.at_uv(glam::Vec2::ZERO).normal == n0));
+    }
+
+    #[test]
+    fn slightly_nonplanar_convex_faces_stay_convex() {
+        // A vertex 1e-5 of the size off the plane: within the geometry module's tolerance.
+        let mut p = xy(&[(0., 0.), (1., 0.), (1.2, 0.8), (0.5, 1.3), (-0.2, 0.8)]);
+        p[2].z = 1e-5;
+        let f = decompose_face(&p, &[]).unwrap();
+        assert!(!f.triangulated && f.nonplanarity > 1e-6);
+        assert_eq!(f.pieces.len(), 2);
+        assert!(f.pieces.iter().all(|p| matches!(p, Prim::Piece { .. })));
+        // A non-parallelogram quad stays one polygon.
+        let trap = xy(&[(0., 0.), (3., 0.), (2., 1.), (1., 1.)]);
+        let f = decompose_face(&trap, &[]).unwrap();
+        assert_eq!(f.pieces.len(), 1);
+        assert!(matches!(f.pieces[0], Prim::Piece { .. }));
+        assert!((area(&f.pieces[0]) - 2.0).abs() < 1e-12);
     }
 
     #[test]

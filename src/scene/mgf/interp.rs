@@ -1005,7 +1005,7 @@ impl Loader {
 
 fn kind(p: &Prim) -> &'static str {
     match p {
-        Prim::Quad { .. } | Prim::Polygon(_) => "face piece",
+        Prim::Quad { .. } | Prim::Polygon(_) | Prim::Piece { .. } => "face piece",
         Prim::Sphere { .. } => "sphere",
         Prim::Cylinder { .. } => "cylinder",
         Prim::Cone { .. } => "cone",

@@ -27,10 +27,13 @@
 //!   same, outward-facing, shape; a warning is added only when the material emits or is a
 //!   solid dielectric, where orientation matters. A cone with one zero radius and a negative
 //!   other radius is accepted. Ring normals need not be unit length.
-//! - `f`: convex planar faces become polygons of <= 4 vertices (parallelograms become quads);
-//!   larger convex faces are fanned into convex quads and a triangle. Non-convex faces, faces
-//!   with seams and non-planar faces are ear-clipped into triangles in their Newell plane; a
-//!   warning is added when a vertex is more than 1% of the face size off that plane.
+//! - `f`: faces the geometry module accepts as planar and convex
+//!   ([`crate::geometry::Polygon::split_convex`], with its tolerances) become polygons of <= 4
+//!   vertices sharing one plane (a face that is exactly a parallelogram in f32 becomes a
+//!   quad); larger ones are fanned into convex quads and a triangle. Non-convex faces, faces
+//!   with seams and non-planar faces are ear-clipped into triangles in their Newell plane
+//!   (about the centroid); a warning is added when a vertex is more than 1% of the face size
+//!   off that plane.
 //! - `fh`: holes are bridged into the outer contour, then ear-clipped.
 //! - `prism`: both caps as faces plus one parallelogram per edge (outward unless the length is
 //!   negative). `torus`: 16 truncated-cone bands around the tube (the spec's own reduction);
