@@ -324,7 +324,218 @@ fn negative_or_zero_radius() {
         "{HEAD}[[objects]]\nshape = \"disc\"\ncenter = [0, 0, 0]\nnormal = [0, 1, 0]\n\
          radius = 1\ninner_radius = 1\nmaterial = \"white\"\n"
     );
-    expect_err(&text, "inner_radius", "must be < radius");
+    expect_err(&text, "inner_radius", "must be in [0, radius = 1) (got 1)");
+}
+
+/// `[[objects]]` #1 of `shape` with the lines `keys`, after HEAD.
+fn object(shape: &str, keys: &str) -> String {
+    format!("{HEAD}[[objects]]\nshape = \"{shape}\"\nmaterial = \"white\"\n{keys}")
+}
+
+#[test]
+fn huge_and_tiny_but_valid_shapes_load() {
+    // Edges whose f32 length overflows (|u|^2 = 1e40): the constructor works in f64.
+    let s = parse(&object(
+        "quad",
+        "origin = [0, 0, 0]\nu = [1e20, 0, 0]\nv = [0, 1, 0]\n",
+    ))
+    .unwrap();
+    assert!((s.objects[0].shape.area() / 1e20 - 1.0).abs() < 1e-6);
+    let s = parse(&object(
+        "quad",
+        "origin = [0, 0, 0]\nu = [1e20, 1e20, 0]\nv = [0, 0, 1]\n",
+    ))
+    .unwrap();
+    assert!((s.objects[0].shape.area() / (2f32.sqrt() * 1e20) - 1.0).abs() < 1e-6);
+    // Disc normals too long or too short to normalise in f32.
+    for (normal, expect) in [
+        (
+            "[1e20, 1e20, 0]",
+            glam::Vec3::new(1.0, 1.0, 0.0).normalize(),
+        ),
+        ("[1e-23, 0, 0]", glam::Vec3::X),
+    ] {
+        let text = object(
+            "disc",
+            &format!("center = [0, 0, 0]\nnormal = {normal}\nradius = 1\n"),
+        );
+        let s = parse(&text).unwrap_or_else(|e| panic!("{e}"));
+        let n = s.objects[0].shape.at_uv(glam::Vec2::splat(0.5)).normal;
+        assert!((n - expect).length() < 1e-6, "{normal}: {n}");
+    }
+    // A cylinder whose axis is too long for f32 lengths.
+    let text = object(
+        "cylinder",
+        "base = [0, 0, 0]\ntop = [1e20, 1e20, 0]\nradius = 1e16\n",
+    );
+    parse(&text).unwrap_or_else(|e| panic!("{e}"));
+}
+
+/// Each constructor error is reported at the key it is about, or at the object's header.
+#[test]
+fn geometry_errors_point_at_their_key() {
+    let cases: [(&str, &str, &str, &str); 14] = [
+        // (shape, keys, where, phrase)
+        (
+            "sphere",
+            "center = [1e6, 0, 0]\nradius = 1e-6\n",
+            "radius",
+            "radius in sphere ([[objects]] #1) is too small to resolve in f32",
+        ),
+        (
+            "cylinder",
+            "base = [1, 2, 3]\ntop = [1, 2, 3]\nradius = 1\n",
+            "top",
+            "top in cylinder ([[objects]] #1) must differ from base",
+        ),
+        (
+            "cylinder",
+            "base = [0, 0, 0]\ntop = [0, 1, 0]\nradius = 0\n",
+            "radius",
+            "must be > 0 (got 0)",
+        ),
+        (
+            "cone",
+            "base = [0, 0, 0]\nbase_radius = -1\ntop = [0, 1, 0]\ntop_radius = 1\n",
+            "base_radius",
+            "base_radius in cone ([[objects]] #1) must be >= 0 (got -1)",
+        ),
+        (
+            "cone",
+            "base = [0, 0, 0]\nbase_radius = 1\ntop = [0, 1, 0]\ntop_radius = -2\n",
+            "top_radius",
+            "top_radius in cone ([[objects]] #1) must be >= 0 (got -2)",
+        ),
+        (
+            "cone",
+            "base = [0, 0, 0]\nbase_radius = 1\ntop = [0, 0, 0]\ntop_radius = 0\n",
+            "top =",
+            "must differ from base",
+        ),
+        (
+            "cone",
+            "base = [0, 0, 0]\nbase_radius = 1\ntop = [0, 1e-7, 0]\ntop_radius = 1\n",
+            "[[objects]]",
+            "cone ([[objects]] #1): degenerate cone (flat: use a disc)",
+        ),
+        (
+            "disc",
+            "center = [0, 0, 0]\nnormal = [0, 0, 0]\nradius = 1\n",
+            "normal",
+            "normal in disc ([[objects]] #1) must have length > 0 (got 0)",
+        ),
+        (
+            "disc",
+            "center = [0, 0, 0]\nnormal = [0, 0, 1]\nradius = -1\n",
+            "radius",
+            "radius in disc ([[objects]] #1) must be > 0 (got -1)",
+        ),
+        (
+            "disc",
+            "center = [0, 0, 0]\nnormal = [0, 0, 1]\nradius = 1\ninner_radius = -0.5\n",
+            "inner_radius",
+            "inner_radius in disc ([[objects]] #1) must be in [0, radius = 1) (got -0.5)",
+        ),
+        (
+            "disc",
+            "center = [0, 0, 0]\nnormal = [0, 0, 1]\nradius = 1\ninner_radius = 0.9999999\n",
+            "inner_radius",
+            "is too close to radius",
+        ),
+        (
+            "disc",
+            "center = [1e6, 0, 0]\nnormal = [0, 0, 1]\nradius = 1e-6\n",
+            "radius",
+            "is too small to resolve in f32",
+        ),
+        (
+            "quad",
+            "origin = [0, 0, 0]\nu = [0, 0, 0]\nv = [0, 1, 0]\n",
+            "[[objects]]",
+            "quad ([[objects]] #1) has zero area",
+        ),
+        (
+            "quad",
+            "origin = [0, 0, 0]\nu = [1e20, 0, 0]\nv = [0, 1e20, 0]\n",
+            "[[objects]]",
+            "too large for 32-bit floats",
+        ),
+    ];
+    for (shape, keys, at, phrase) in cases {
+        expect_err(&object(shape, keys), at, phrase);
+    }
+}
+
+#[test]
+fn polygon_errors_name_the_vertex_and_its_line() {
+    let text = object(
+        "polygon",
+        "vertices = [\n  [0, 0, 0],\n  [1, 0, 0],\n  [1, 1, 0],\n  [0.5, 0.1, 0],\n  [0, 1, 0],\n]\n",
+    );
+    let line = line_of(&text, "[0.5, 0.1, 0]");
+    expect_err(
+        &text,
+        "vertices",
+        &format!("not convex: its outline turns the other way at vertex 4 (line {line})"),
+    );
+    let text = object(
+        "polygon",
+        "vertices = [[0, 0, 0], [1, 0, 0], [1, 1, 0.5], [0, 1, 0]]\n",
+    );
+    expect_err(&text, "vertices", "not planar: vertex");
+    let text = object(
+        "polygon",
+        "vertices = [[0, 0, 0], [1, 0, 0], [1, 0, 0], [0, 1, 0]]\n",
+    );
+    expect_err(&text, "vertices", "zero area");
+}
+
+#[test]
+fn pieces_of_a_named_polygon_share_its_name_without_clashing() {
+    let hexagon = "vertices = [[1, 0, 0], [0.5, 0.8660254, 0], [-0.5, 0.8660254, 0], \
+                   [-1, 0, 0], [-0.5, -0.8660254, 0], [0.5, -0.8660254, 0]]\n";
+    let text = format!(
+        "{}name = \"hex\"\n{SPHERE}name = \"ball\"\n",
+        object("polygon", hexagon)
+    );
+    let s = parse(&text).unwrap_or_else(|e| panic!("{e}"));
+    let hex = s
+        .objects
+        .iter()
+        .filter(|o| o.name.as_deref() == Some("hex"))
+        .count();
+    assert!(hex >= 2, "{hex} pieces named hex");
+    assert_eq!(s.objects.len(), hex + 1);
+    // The name is still unique per [[objects]] entry.
+    let text = format!(
+        "{}name = \"hex\"\n{SPHERE}name = \"hex\"\n",
+        object("polygon", hexagon)
+    );
+    let first = line_of(&text, "name = \"hex\"");
+    let e = parse(&text).unwrap_err();
+    assert_eq!(e.line, text.lines().count(), "{e}");
+    assert!(
+        e.message
+            .contains(&format!("already the name of the object at line {first}")),
+        "{e}"
+    );
+}
+
+#[test]
+fn image_too_large() {
+    let text = format!("{}{SPHERE}", head_with("width = 4", "width = 100000"));
+    expect_err(
+        &text,
+        "width",
+        "width in [camera] is too large: image size 100000x3 exceeds the limit",
+    );
+    let text = format!("{}{SPHERE}", head_with("height = 3", "height = 100000"));
+    expect_err(&text, "height", "image size 4x100000 exceeds the limit");
+    let text = format!(
+        "{}{SPHERE}",
+        head_with("width = 4", "width = 16384").replace("height = 3", "height = 16384")
+    );
+    assert!(parse(&text).is_ok());
 }
 
 #[test]
@@ -409,7 +620,7 @@ fn reflectance_sum_above_one() {
     expect_err(
         &text,
         "[materials.white]",
-        "diffuse + specular + transmission is 1.1 in the green channel",
+        "[materials.white]: diffuse + specular + transmission = 1.1 in the green channel exceeds 1",
     );
     let text = format!(
         "{}{SPHERE}",
@@ -418,7 +629,7 @@ fn reflectance_sum_above_one() {
     expect_err(
         &text,
         "diffuse",
-        "must be <= 1 in every channel (green is 1.5)",
+        "[materials.white]: diffuse = 1.5 in the green channel is outside [0, 1]",
     );
     let text = format!(
         "{}{SPHERE}",
@@ -427,7 +638,7 @@ fn reflectance_sum_above_one() {
     expect_err(
         &text,
         "emission",
-        "must be >= 0 in every channel (green is -1)",
+        "[materials.white]: emission = -1 in the green channel is negative",
     );
 }
 
@@ -456,7 +667,7 @@ fn roughness_outside_unit_interval() {
         expect_err(
             &text,
             "roughness",
-            &format!("must be a GGX alpha in [0, 1] (0 = perfectly smooth), got {r}"),
+            &format!("[materials.white]: roughness = {r} is outside [0, 1]"),
         );
     }
 }
@@ -470,11 +681,7 @@ fn ior_below_one() {
             "transmission = [1, 1, 1]\nior = 0.9"
         )
     );
-    expect_err(
-        &text,
-        "ior",
-        "must be an index of refraction >= 1 (got 0.9)",
-    );
+    expect_err(&text, "ior", "[materials.white]: ior = 0.9 is below 1");
 }
 
 #[test]
@@ -842,11 +1049,14 @@ fn import_can_exclude_materials_with_their_objects() {
     assert_eq!(s.materials.len(), 1, "and its material is not appended");
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
 
-    let text = format!(
-        "{HEAD}[[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\"varnish\"]\n"
-    );
+    let text =
+        format!("{HEAD}[[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\"varnish\"]\n");
     let s = toml::parse(&text, &manifest("tests/fixtures/inline.toml")).unwrap();
-    assert!(s.warnings[0].contains("has no material \"varnish\""), "{:?}", s.warnings);
+    assert!(
+        s.warnings[0].contains("has no material \"varnish\""),
+        "{:?}",
+        s.warnings
+    );
 
     let text = format!(
         "{HEAD}[[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\"paint\"]\n\
@@ -855,6 +1065,23 @@ fn import_can_exclude_materials_with_their_objects() {
     let e = toml::parse(&text, &manifest("tests/fixtures/inline.toml")).unwrap_err();
     assert!(e.message.contains("also overrides"), "{e}");
     assert_eq!(e.line, line_of(&text, "exclude_materials"));
+    // Elements are reported at their own line.
+    let text = format!(
+        "{HEAD}[[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\n  \"paint\",\n  3,\n]\n"
+    );
+    let e = toml::parse(&text, &manifest("tests/fixtures/inline.toml")).unwrap_err();
+    assert_eq!(e.line, line_of(&text, "  3,"), "{e}");
+    assert!(
+        e.message
+            .contains("must be an array of material names: element 2 is an integer"),
+        "{e}"
+    );
+    let text = format!(
+        "{HEAD}[[import]]\nfile = \"one-face.mgf\"\nexclude_materials = [\n  \"paint\",\n]\n\
+         [import.materials]\npaint = \"white\"\n"
+    );
+    let e = toml::parse(&text, &manifest("tests/fixtures/inline.toml")).unwrap_err();
+    assert_eq!(e.line, line_of(&text, "  \"paint\","), "{e}");
 }
 
 #[test]

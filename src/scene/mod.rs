@@ -158,7 +158,9 @@ pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
 /// sentence for the user.
 pub fn check_image_size(width: u32, height: u32) -> Result<(), String> {
     if width == 0 || height == 0 {
-        return Err(format!("image size must be at least 1x1 (got {width}x{height})"));
+        return Err(format!(
+            "image size must be at least 1x1 (got {width}x{height})"
+        ));
     }
     if width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
         return Err(format!(

@@ -93,22 +93,27 @@ pub(super) fn read_imports(
         // Materials whose objects are dropped (e.g. lights the wrapper replaces).
         let mut excluded: HashMap<&str, usize> = HashMap::new();
         if let Some(f) = t.get("exclude_materials") {
-            for item in f.array("an array of material names")? {
+            for (index, item) in f.array("an array of material names")?.iter().enumerate() {
                 let line = f.line_of(item);
                 match &item.node {
                     Node::Str(s) => {
                         if overrides.contains_key(s.as_str()) {
-                            return Err(f.err(format!(
-                                "names \"{s}\", which [import.materials] also overrides"
-                            )));
+                            return Err(f.err_at(
+                                line,
+                                format!("names \"{s}\", which [import.materials] also overrides"),
+                            ));
                         }
                         excluded.insert(s.as_str(), line);
                     }
                     other => {
-                        return Err(f.err(format!(
-                            "must be an array of material names, found {}",
-                            other.type_name()
-                        )))
+                        return Err(f.err_at(
+                            line,
+                            format!(
+                                "must be an array of material names: element {} is {}",
+                                index + 1,
+                                other.type_name()
+                            ),
+                        ))
                     }
                 }
             }

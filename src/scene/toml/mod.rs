@@ -39,7 +39,7 @@
 //! [[objects]]
 //! shape = "polygon"    # planar, convex, counter-clockwise seen from the front
 //! vertices = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]   # more than 4: split in a fan
-//! material = "white"
+//! material = "white"  # (the pieces of a split polygon are objects that share its name)
 //!
 //! [[objects]]
 //! shape = "sphere"     # normal outward
@@ -84,15 +84,17 @@
 //!
 //! Where errors point: a bad value at the line of its key; a missing key at the line of its
 //! table's header (line 1 for the missing `[camera]` table); an error that involves several
-//! keys of a material (the reflectance sum) or of a shape (a zero-area quad) at the line of
-//! the table header; polygon errors at the `vertices` key.
+//! keys of a material (the reflectance sum) or of a shape (a zero-area quad, a flat cone) at
+//! the line of the table header; polygon errors at the `vertices` key (naming the vertex and
+//! its line). The rules themselves are those of `Material::validate`, the shape constructors
+//! and `check_image_size`: the loader only places their errors.
 
 mod import;
 mod objects;
 mod table;
 mod tree;
 
-use crate::material::Material;
+use crate::material::{Material, MaterialError};
 use crate::scene::{Camera, Scene, SceneError};
 use crate::Rgb;
 use std::collections::HashMap;
@@ -180,8 +182,20 @@ fn read_camera(t: &Tbl) -> Result<Camera, SceneError> {
     let up = up_f.vec3()?;
     let vfov_f = t.req("vfov")?;
     let vfov = vfov_f.f32()?;
-    let width = t.req("width")?.positive_u32()?;
-    let height = t.req("height")?.positive_u32()?;
+    let width_f = t.req("width")?;
+    let width = width_f.positive_u32()?;
+    let height_f = t.req("height")?;
+    let height = height_f.positive_u32()?;
+    // The limits are `check_image_size`'s; the error is at `height` when the height alone is
+    // too large, else at `width`.
+    if let Err(e) = crate::scene::check_image_size(width, height) {
+        let f = if crate::scene::check_image_size(1, height).is_err() {
+            &height_f
+        } else {
+            &width_f
+        };
+        return Err(f.err(format!("is too large: {e}")));
+    }
     let exposure = match t.get("exposure") {
         None => 1.0,
         Some(f) => {
@@ -220,11 +234,6 @@ fn read_camera(t: &Tbl) -> Result<Camera, SceneError> {
     })
 }
 
-const CHANNELS: [&str; 3] = ["red", "green", "blue"];
-/// Reflectance bounds allow this much rounding (`0.3 + 0.7` written as decimals), as
-/// [`Material::validate`] does.
-const SLACK: f32 = 1e-6;
-
 fn read_material(name: &str, t: &Tbl) -> Result<Material, SceneError> {
     t.only(&[
         "diffuse",
@@ -235,81 +244,51 @@ fn read_material(name: &str, t: &Tbl) -> Result<Material, SceneError> {
         "emission",
         "emission_two_sided",
     ])?;
-    let rgb = |key: &str, max: Option<f32>| -> Result<Rgb, SceneError> {
-        let Some(f) = t.get(key) else {
-            return Ok(Rgb::ZERO);
-        };
-        let c = f.vec3()?;
-        for (i, v) in c.to_array().into_iter().enumerate() {
-            if v < 0.0 {
-                return Err(f.err(format!(
-                    "must be >= 0 in every channel ({} is {v})",
-                    CHANNELS[i]
-                )));
-            }
-            if let Some(max) = max {
-                if v > max + SLACK {
-                    return Err(f.err(format!(
-                        "is a reflectance and must be <= 1 in every channel ({} is {v})",
-                        CHANNELS[i]
-                    )));
-                }
-            }
-        }
-        Ok(c)
+    // The rules are `Material::validate`'s. Each given key is first validated alone (in a
+    // material that has the defaults otherwise), so that an error about one field is reported
+    // at its key; what is left (the lobe sum) involves several keys and is reported at the
+    // table header. The materials are validated unnamed: the messages name the table instead.
+    let header_err = |e: MaterialError| t.err(format!("{}: {e}", t.what));
+    let mut defaults = Material::diffuse("", Rgb::ZERO).map_err(header_err)?;
+    defaults.ior = DEFAULT_IOR;
+    let mut m = defaults.clone();
+    let check_alone = |f: &table::Field, alone: Material| {
+        alone
+            .validate()
+            .map_err(|e| f.err_unprefixed(format!("{}: {e}", t.what)))
     };
-    let diffuse = rgb("diffuse", Some(1.0))?;
-    let specular = rgb("specular", Some(1.0))?;
-    let transmission = rgb("transmission", Some(1.0))?;
-    let emission = rgb("emission", None)?;
-    let roughness = match t.get("roughness") {
-        None => 0.0,
-        Some(f) => {
-            let r = f.f32()?;
-            if !(0.0..=1.0).contains(&r) {
-                return Err(f.err(format!(
-                    "must be a GGX alpha in [0, 1] (0 = perfectly smooth), got {r}"
-                )));
-            }
-            r
-        }
-    };
-    let ior = match t.get("ior") {
-        None => DEFAULT_IOR,
-        Some(f) => {
-            let ior = f.f32()?;
-            if ior < 1.0 {
-                return Err(f.err(format!("must be an index of refraction >= 1 (got {ior})")));
-            }
-            ior
-        }
-    };
-    let two_sided_emission = match t.get("emission_two_sided") {
-        None => false,
-        Some(f) => f.bool()?,
-    };
-    let sum = diffuse + specular + transmission;
-    for (i, s) in sum.to_array().into_iter().enumerate() {
-        if s > 1.0 + SLACK {
-            return Err(t.err(format!(
-                "{}: diffuse + specular + transmission is {s} in the {} channel; \
-                 it must be <= 1 (a surface cannot reflect more than it receives)",
-                t.what, CHANNELS[i]
-            )));
+    type Slot<T> = fn(&mut Material) -> &mut T;
+    let colors: [(&str, Slot<Rgb>); 4] = [
+        ("diffuse", |m| &mut m.diffuse),
+        ("specular", |m| &mut m.specular),
+        ("transmission", |m| &mut m.transmission),
+        ("emission", |m| &mut m.emission),
+    ];
+    for (key, slot) in colors {
+        if let Some(f) = t.get(key) {
+            let c = f.vec3()?;
+            let mut alone = defaults.clone();
+            *slot(&mut alone) = c;
+            check_alone(&f, alone)?;
+            *slot(&mut m) = c;
         }
     }
-    let m = Material {
-        name: name.to_string(),
-        diffuse,
-        specular,
-        transmission,
-        roughness,
-        ior,
-        emission,
-        two_sided_emission,
-    };
-    m.validate()
-        .map_err(|e| t.err(format!("{}: {e}", t.what)))?;
+    let numbers: [(&str, Slot<f32>); 2] =
+        [("roughness", |m| &mut m.roughness), ("ior", |m| &mut m.ior)];
+    for (key, slot) in numbers {
+        if let Some(f) = t.get(key) {
+            let x = f.f32()?;
+            let mut alone = defaults.clone();
+            *slot(&mut alone) = x;
+            check_alone(&f, alone)?;
+            *slot(&mut m) = x;
+        }
+    }
+    if let Some(f) = t.get("emission_two_sided") {
+        m.two_sided_emission = f.bool()?;
+    }
+    m.validate().map_err(header_err)?;
+    m.name = name.to_string();
     Ok(m)
 }
 

@@ -3,7 +3,6 @@
 use super::table::{vec3, Ctx, Field, Tbl};
 use crate::geometry::{Cone, Cylinder, Disc, GeometryError, Polygon, Quad, Shape, Sphere};
 use crate::scene::{MaterialId, Object, SceneError};
-use glam::Vec3;
 use std::collections::HashMap;
 
 const SHAPES: [&str; 6] = ["quad", "polygon", "sphere", "cylinder", "cone", "disc"];
@@ -45,19 +44,11 @@ pub(super) fn read_objects(
             None => format!("{kind} ([[objects]] #{})", i + 1),
         };
         let t = t.with_what(what);
-        let keys: &[&str] = match kind {
-            "quad" => &["origin", "u", "v"],
-            "polygon" => &["vertices"],
-            "sphere" => &["center", "radius"],
-            "cylinder" => &["base", "top", "radius"],
-            "cone" => &["base", "base_radius", "top", "top_radius"],
-            "disc" => &["center", "normal", "radius", "inner_radius"],
-            _ => {
-                return Err(shape_f.err(format!(
-                    "is an unknown shape \"{kind}\": expected one of {}",
-                    SHAPES.join(", ")
-                )))
-            }
+        let Some(keys) = shape_keys(kind) else {
+            return Err(shape_f.err(format!(
+                "is an unknown shape \"{kind}\": expected one of {}",
+                SHAPES.join(", ")
+            )));
         };
         let allowed: Vec<&str> = COMMON.iter().chain(keys).copied().collect();
         t.only(&allowed)?;
@@ -79,6 +70,8 @@ pub(super) fn read_objects(
                 )));
             }
         };
+        // A polygon of more than 4 vertices becomes several objects (its pieces), which all
+        // carry its name: names are unique per [[objects]] entry, not per piece.
         let name = name.map(str::to_string);
         for shape in read_shape(kind, &t)? {
             objects.push(Object {
@@ -91,99 +84,157 @@ pub(super) fn read_objects(
     Ok(objects)
 }
 
-/// A constructor's error for an object whose parameters were checked one by one: what is
-/// left involves several keys, so it is reported at the object's header.
-fn geometry_err(t: &Tbl, e: GeometryError) -> SceneError {
-    t.err(format!("{}: {e}", t.what))
-}
-
-fn positive(f: &Field) -> Result<f32, SceneError> {
-    let r = f.f32()?;
-    if r > 0.0 {
-        Ok(r)
-    } else {
-        Err(f.err(format!("must be > 0 (got {r})")))
+/// Where and how a constructor's [`GeometryError`] is reported.
+///
+/// The loader does not re-check geometry: the constructors do that (in f64, at any scale), and
+/// this maps their answer to the key it is about. The key is the first word of the error's
+/// `what` (after the shape's name: `"disc normal length"` -> `normal`), or, for a degenerate
+/// shape, the key given in [`DEGENERATE`]. Anything else, or a key the table does not have,
+/// is reported at the object's header with the constructor's own message.
+fn geometry_err(kind: &str, t: &Tbl, e: GeometryError) -> SceneError {
+    let at_header = |e: &GeometryError| match e {
+        GeometryError::NotFinite(_) => t.err(format!(
+            "{}: {e} (the shape is too large for 32-bit floats)",
+            t.what
+        )),
+        _ => t.err(format!("{}: {e}", t.what)),
+    };
+    match &e {
+        GeometryError::NotPositive { what, value } => match named_key(kind, t, what) {
+            // A cone's radii may be 0 (one of them): the constructor only rejects negatives.
+            Some((f, "")) if kind == "cone" => f.err(format!(
+                "must be >= 0 (got {value}); at most one of base_radius and top_radius may be 0"
+            )),
+            Some((f, "")) => f.err(format!("must be > 0 (got {value})")),
+            Some((f, rest)) => f.err(format!("must have {rest} > 0 (got {value})")),
+            None => at_header(&e),
+        },
+        GeometryError::NotFinite(what) => match named_key(kind, t, what) {
+            Some((f, "")) => f.err("must be a finite number"),
+            Some((f, rest)) => f.err(format!("must have a finite {rest}")),
+            None => at_header(&e),
+        },
+        GeometryError::Invalid(msg) => {
+            // Messages phrased "<shape> <key> must ...": the rest completes "<key> in <object>".
+            let field = msg
+                .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                .find_map(|word| t.get(word).filter(|_| is_key(kind, word)));
+            match field {
+                Some(f) => {
+                    let prefix = format!("{kind} {} ", f.name());
+                    match msg.strip_prefix(&prefix) {
+                        Some(rest) => f.err(rest),
+                        None => f.err(format!("is invalid: {msg}")),
+                    }
+                }
+                None => at_header(&e),
+            }
+        }
+        GeometryError::Degenerate("quad") => t.err(format!(
+            "{} has zero area: u and v must be non-zero and not parallel (and not negligible \
+             next to origin at f32 precision)",
+            t.what
+        )),
+        GeometryError::Degenerate(detail) => DEGENERATE
+            .iter()
+            .filter(|(phrase, _, _)| detail.contains(phrase))
+            .find_map(|&(_, key, msg)| Some(t.get(key).filter(|_| is_key(kind, key))?.err(msg)))
+            .unwrap_or_else(|| at_header(&e)),
+        GeometryError::NonPlanar { .. } | GeometryError::NonConvex(_) => at_header(&e),
     }
 }
 
-fn non_negative(f: &Field) -> Result<f32, SceneError> {
-    let r = f.f32()?;
-    if r >= 0.0 {
-        Ok(r)
-    } else {
-        Err(f.err(format!("must be >= 0 (got {r})")))
-    }
+/// Degenerate shapes the loader explains at a key: (phrase of the constructor's detail, key,
+/// message completing "<key> in <object>").
+const DEGENERATE: [(&str, &str, &str); 4] = [
+    (
+        "base == top",
+        "top",
+        "must differ from base: the axis has zero length (or is below the f32 resolution at \
+         this position)",
+    ),
+    (
+        "both radii",
+        "top_radius",
+        "and base_radius are both 0: at most one radius may be 0",
+    ),
+    (
+        "inner radius ~ radius",
+        "inner_radius",
+        "is too close to radius: the ring is too thin to resolve (inner_radius must be clearly \
+         below radius)",
+    ),
+    (
+        "radius below f32 resolution",
+        "radius",
+        "is too small to resolve in f32 at this position (it must be more than a few ulps of \
+         the coordinates)",
+    ),
+];
+
+/// True when `key` is one of the shape keys of `kind`.
+fn is_key(kind: &str, key: &str) -> bool {
+    shape_keys(kind).is_some_and(|keys| keys.contains(&key))
 }
 
-/// The end points of an axis: `top` must differ from `base`.
-fn axis(t: &Tbl) -> Result<(Vec3, Vec3), SceneError> {
-    let base = t.req("base")?.vec3()?;
-    let top_f = t.req("top")?;
-    let top = top_f.vec3()?;
-    if (top - base).length() <= 0.0 {
-        return Err(top_f.err("must differ from base: the axis has zero length"));
+/// The field a constructor's `what` (`"<shape> <key> [rest]"`) names, and the rest.
+fn named_key<'a, 'w>(kind: &str, t: &Tbl<'a>, what: &'w str) -> Option<(Field<'a>, &'w str)> {
+    let what = what.strip_prefix(kind).unwrap_or(what).trim_start();
+    let (key, rest) = what.split_once(' ').unwrap_or((what, ""));
+    if !is_key(kind, key) {
+        return None;
     }
-    Ok((base, top))
+    Some((t.get(key)?, rest))
+}
+
+/// The keys of each shape (besides shape, material and name).
+fn shape_keys(kind: &str) -> Option<&'static [&'static str]> {
+    Some(match kind {
+        "quad" => &["origin", "u", "v"],
+        "polygon" => &["vertices"],
+        "sphere" => &["center", "radius"],
+        "cylinder" => &["base", "top", "radius"],
+        "cone" => &["base", "base_radius", "top", "top_radius"],
+        "disc" => &["center", "normal", "radius", "inner_radius"],
+        _ => return None,
+    })
 }
 
 fn read_shape(kind: &str, t: &Tbl) -> Result<Vec<Shape>, SceneError> {
+    let vec3 = |key: &str| t.req(key)?.vec3();
+    let f32 = |key: &str| t.req(key)?.f32();
+    let err = |e| geometry_err(kind, t, e);
     let shape = match kind {
-        "quad" => {
-            let origin = t.req("origin")?.vec3()?;
-            let u = t.req("u")?.vec3()?;
-            let v = t.req("v")?.vec3()?;
-            if u.cross(v).length() <= 1e-6 * u.length() * v.length() || u.cross(v) == Vec3::ZERO {
-                return Err(t.err(format!(
-                    "{} has zero area: u and v must be non-zero and not parallel",
-                    t.what
-                )));
-            }
-            Shape::Quad(Quad::new(origin, u, v).map_err(|e| geometry_err(t, e))?)
-        }
+        "quad" => Shape::Quad(Quad::new(vec3("origin")?, vec3("u")?, vec3("v")?).map_err(err)?),
         "polygon" => return read_polygon(t),
-        "sphere" => {
-            let center = t.req("center")?.vec3()?;
-            let radius = positive(&t.req("radius")?)?;
-            Shape::Sphere(Sphere::new(center, radius).map_err(|e| geometry_err(t, e))?)
-        }
-        "cylinder" => {
-            let (base, top) = axis(t)?;
-            let radius = positive(&t.req("radius")?)?;
-            Shape::Cylinder(Cylinder::new(base, top, radius).map_err(|e| geometry_err(t, e))?)
-        }
-        "cone" => {
-            let (base, top) = axis(t)?;
-            let base_radius = non_negative(&t.req("base_radius")?)?;
-            let top_f = t.req("top_radius")?;
-            let top_radius = non_negative(&top_f)?;
-            if base_radius == 0.0 && top_radius == 0.0 {
-                return Err(top_f.err("and base_radius are both 0: at most one radius may be 0"));
-            }
-            Shape::Cone(
-                Cone::new(base, base_radius, top, top_radius).map_err(|e| geometry_err(t, e))?,
+        "sphere" => Shape::Sphere(Sphere::new(vec3("center")?, f32("radius")?).map_err(err)?),
+        "cylinder" => Shape::Cylinder(
+            Cylinder::new(vec3("base")?, vec3("top")?, f32("radius")?).map_err(err)?,
+        ),
+        "cone" => Shape::Cone(
+            Cone::new(
+                vec3("base")?,
+                f32("base_radius")?,
+                vec3("top")?,
+                f32("top_radius")?,
             )
-        }
+            .map_err(err)?,
+        ),
         "disc" => {
-            let center = t.req("center")?.vec3()?;
-            let normal_f = t.req("normal")?;
-            let normal = normal_f.vec3()?;
-            if normal.length() <= 0.0 {
-                return Err(normal_f.err("must be a non-zero vector"));
-            }
-            let radius = positive(&t.req("radius")?)?;
             let inner_radius = match t.get("inner_radius") {
                 None => 0.0,
-                Some(f) => {
-                    let r = non_negative(&f)?;
-                    if r >= radius {
-                        return Err(f.err(format!("must be < radius = {radius} (got {r})")));
-                    }
-                    r
-                }
+                Some(f) => f.f32()?,
             };
+            // The normal is normalised by the constructor (in f64, so any finite non-zero
+            // vector works).
             Shape::Disc(
-                Disc::new(center, normal.normalize(), radius, inner_radius)
-                    .map_err(|e| geometry_err(t, e))?,
+                Disc::new(
+                    vec3("center")?,
+                    vec3("normal")?,
+                    f32("radius")?,
+                    inner_radius,
+                )
+                .map_err(err)?,
             )
         }
         other => return Err(t.err(format!("unknown shape \"{other}\""))),
@@ -207,15 +258,34 @@ fn read_polygon(t: &Tbl) -> Result<Vec<Shape>, SceneError> {
         vertices.push(v);
     }
     // Validated as a whole (planar, convex, non-zero area) and split into a fan of pieces of
-    // at most 4 vertices by the geometry module; each piece becomes an object.
+    // at most 4 vertices by the geometry module; each piece becomes an object. Errors are
+    // reported at the key; vertices are numbered from 1 as in the messages above, with the
+    // line of the one to fix.
+    let vertex = |i: usize| match items.get(i) {
+        Some(item) => format!("vertex {} (line {})", i + 1, f.line_of(item)),
+        None => format!("vertex {}", i + 1),
+    };
     let pieces = Polygon::split_convex(&vertices).map_err(|e| {
-        let numbering = match e {
-            GeometryError::NonPlanar { .. } | GeometryError::NonConvex(_) => {
-                " (vertices are numbered from 0)"
+        let why = match e {
+            GeometryError::NonPlanar {
+                vertex: i,
+                distance,
+            } => format!(
+                "the polygon is not planar: {} is {distance} off the plane of the others \
+                 (all vertices must lie in one plane)",
+                vertex(i)
+            ),
+            GeometryError::NonConvex(i) => format!(
+                "the polygon is not convex: its outline turns the other way at {} (vertices \
+                 must go counter-clockwise round a convex outline, seen from the front)",
+                vertex(i)
+            ),
+            GeometryError::Degenerate(_) => {
+                format!("{e} (the vertices must span a non-zero area, with no vertex repeated)")
             }
-            _ => "",
+            e => e.to_string(),
         };
-        f.err(format!("do not form a valid polygon: {e}{numbering}"))
+        f.err(format!("do not form a valid polygon: {why}"))
     })?;
     if pieces.is_empty() {
         return Err(f.err("do not form a valid polygon: zero area"));

@@ -172,10 +172,20 @@ impl<'a> Field<'a> {
 
     /// An error at the key's line, prefixed with "`key` in `table`".
     pub fn err(&self, message: impl std::fmt::Display) -> SceneError {
+        self.err_at(self.line, message)
+    }
+
+    /// An error at the line `line` (of an element of this value), prefixed like [`Field::err`].
+    pub fn err_at(&self, line: usize, message: impl std::fmt::Display) -> SceneError {
         self.cx.err(
-            self.line,
+            line,
             format!("{} in {} {message}", self.key.name, self.what),
         )
+    }
+
+    /// An error at the key's line whose message is complete as it is (no prefix).
+    pub fn err_unprefixed(&self, message: impl Into<String>) -> SceneError {
+        self.cx.err(self.line, message)
     }
 
     fn wrong_type(&self, expected: &str, found: &Node) -> SceneError {
