@@ -1,7 +1,7 @@
 //! What each subcommand does.
 use super::cli::{Cli, Command};
 use crate::accel::Accel;
-use crate::imaging::{compare, read_image, write_image};
+use crate::imaging::{check_output_path, compare, read_image, write_image};
 use crate::render::reference::{self, ReferenceParams};
 use crate::scene::Scene;
 use anyhow::{bail, Context, Result};
@@ -67,7 +67,19 @@ fn image_size(scene: &Scene, width: Option<u32>, height: Option<u32>) -> Result<
 
 fn info(path: &Path, as_json: bool) -> Result<()> {
     let t0 = Instant::now();
-    let scene = load(path)?;
+    // An MGF file also reports the counts of the entities it holds.
+    let (scene, mgf_stats) = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mgf"))
+    {
+        let (scene, stats) = crate::scene::mgf::load_scene_with_stats(path)?;
+        for w in &scene.warnings {
+            eprintln!("radcast: warning: {w}");
+        }
+        (scene, Some(stats))
+    } else {
+        (load(path)?, None)
+    };
     let load_s = t0.elapsed().as_secs_f64();
     let mut by_shape: BTreeMap<&str, usize> = BTreeMap::new();
     for o in &scene.objects {
@@ -95,6 +107,7 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
             "bounds": { "min": b.min.to_array(), "max": b.max.to_array() },
             "warnings": scene.warnings.len(),
             "load_seconds": load_s,
+            "mgf_entities": mgf_stats,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -144,6 +157,24 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
         scene.camera.width,
         scene.camera.height
     );
+    if let Some(m) = mgf_stats {
+        println!(
+            "mgf        f {} fh {} sph {} cyl {} cone {} ring {} torus {} prism {} i {} ies {} \
+             unknown {} skipped {}",
+            m.faces,
+            m.faces_with_holes,
+            m.spheres,
+            m.cylinders,
+            m.cones,
+            m.rings,
+            m.tori,
+            m.prisms,
+            m.includes,
+            m.ies,
+            m.unknown,
+            m.skipped
+        );
+    }
     println!("warnings   {}", scene.warnings.len());
     println!("loaded in  {load_s:.3} s");
     Ok(())
@@ -163,6 +194,7 @@ fn reference_cmd(
     if spp == 0 {
         bail!("--spp must be at least 1");
     }
+    check_output_path(output)?;
     let scene = load(path)?;
     let (w, h) = image_size(&scene, width, height)?;
     let exposure = exposure.unwrap_or(scene.camera.exposure);

@@ -39,6 +39,11 @@ fn kind(path: &Path) -> Result<Kind, ImageError> {
     }
 }
 
+/// Checks that `path` names an image type radcast writes, before any work is spent on it.
+pub fn check_output_path(path: &Path) -> Result<(), ImageError> {
+    kind(path).map(|_| ())
+}
+
 /// Writes `img` to `path`; `.png` files are scaled by `exposure` and sRGB-encoded.
 pub fn write_image(img: &Image, path: &Path, exposure: f32) -> Result<(), ImageError> {
     let name = || path.display().to_string();

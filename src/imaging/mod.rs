@@ -7,7 +7,7 @@
 mod io;
 mod metrics;
 
-pub use io::{read_image, write_image, ImageError};
+pub use io::{check_output_path, read_image, write_image, ImageError};
 pub use metrics::{compare, Comparison};
 
 use crate::Rgb;

@@ -101,7 +101,7 @@ use std::path::Path;
 
 /// Counts of the entities read (after include and array expansion: an entity read three times
 /// through `-a 3` counts three times).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct MgfStats {
     /// `f` entities.
     pub faces: usize,
@@ -137,14 +137,20 @@ pub struct MgfStats {
 /// -z side, a little above the centre), with +y up, a 45 degree vertical field of view,
 /// 512 x 512 pixels, far enough back that the bounding sphere fits the view.
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    let (imported, _) = load_with_stats(path, &Similarity::IDENTITY)?;
+    load_scene_with_stats(path).map(|(s, _)| s)
+}
+
+/// [`load_scene`] with the entity counts.
+pub fn load_scene_with_stats(path: &Path) -> Result<(Scene, MgfStats), SceneError> {
+    let (imported, stats) = load_with_stats(path, &Similarity::IDENTITY)?;
     let camera = default_camera(&imported);
-    Ok(Scene {
+    let scene = Scene {
         camera,
         materials: imported.materials,
         objects: imported.objects,
         warnings: imported.warnings,
-    })
+    };
+    Ok((scene, stats))
 }
 
 /// Reads the objects and materials of an MGF file, placed with `xf` (applied outermost).

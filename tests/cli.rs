@@ -1,0 +1,188 @@
+//! The binary as a user runs it: outputs, exit codes, error messages.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn radcast(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_radcast"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the radcast binary runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("radcast-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn info_describes_a_toml_and_an_mgf_scene() {
+    let out = radcast(&["info", "scenes/cornell-glass.toml"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let s = text(&out.stdout);
+    assert!(s.contains("emitters   1"), "{s}");
+    assert!(s.contains("sphere   2"), "{s}");
+    assert!(
+        s.contains("non-diffuse mirror, glass") || s.contains("non-diffuse glass, mirror"),
+        "{s}"
+    );
+
+    let out = radcast(&["info", "scenes/soda/soda.mgf", "--json"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["mgf_entities"]["faces"], 331);
+    assert_eq!(v["mgf_entities"]["spheres"], 274);
+    assert_eq!(v["mgf_entities"]["cylinders"], 575);
+    assert_eq!(v["mgf_entities"]["cones"], 461);
+    assert_eq!(v["mgf_entities"]["rings"], 70);
+}
+
+#[test]
+fn a_bad_scene_fails_with_file_and_line() {
+    let bad = tmp("bad.toml");
+    std::fs::write(
+        &bad,
+        "[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\nup = [0, 1, 0]\nvfov = 45\nwidth = 8\n\
+         height = 8\n[materials.m]\ndiffuse = [0.5, 0.5, 0.5]\n[[objects]]\nshape = \"sphere\"\n\
+         center = [0, 0, 0]\nradius = -1\nmaterial = \"m\"\n",
+    )
+    .unwrap();
+    let out = radcast(&["info", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let e = text(&out.stderr);
+    assert!(e.contains(&format!("{}:13:", bad.display())), "{e}");
+    assert!(e.contains("radius"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+
+    let out = radcast(&["info", "no/such/scene.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("no/such/scene.toml"));
+}
+
+#[test]
+fn reference_writes_exr_and_png_and_compare_reads_them() {
+    let exr = tmp("furnace.exr");
+    let png = tmp("furnace.png");
+    let stats = tmp("stats.json");
+    for (out, extra) in [
+        (&exr, vec!["--stats", stats.to_str().unwrap()]),
+        (&png, vec![]),
+    ] {
+        let mut args = vec![
+            "reference",
+            "scenes/furnace.toml",
+            "--spp",
+            "16",
+            "--width",
+            "8",
+            "--height",
+            "8",
+        ];
+        args.extend(["-o", out.to_str().unwrap()]);
+        args.extend(extra);
+        let o = radcast(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        assert!(out.exists());
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(v["stats"]["paths"], 8 * 8 * 16);
+    assert!(v["rays_per_second"].as_f64().unwrap() > 0.0);
+
+    // The furnace converges to 2 everywhere; the image of itself compares as identical.
+    let o = radcast(&[
+        "compare",
+        exr.to_str().unwrap(),
+        exr.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(c["rmse"], 0.0);
+    let img = radcast::imaging::read_image(Path::new(&exr)).unwrap();
+    let m = img.mean();
+    assert!((m.x - 2.0).abs() < 0.1, "{m}");
+
+    // Sizes that differ are an error, not a panic.
+    let small = tmp("small.exr");
+    let o = radcast(&[
+        "reference",
+        "scenes/furnace.toml",
+        "--spp",
+        "1",
+        "--width",
+        "4",
+        "--height",
+        "4",
+        "-o",
+        small.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let o = radcast(&["compare", exr.to_str().unwrap(), small.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o.stderr).contains("sizes differ"));
+}
+
+#[test]
+fn bad_arguments_are_errors() {
+    for args in [
+        vec![
+            "reference",
+            "scenes/furnace.toml",
+            "--spp",
+            "0",
+            "-o",
+            "x.exr",
+        ],
+        vec![
+            "reference",
+            "scenes/furnace.toml",
+            "--width",
+            "0",
+            "-o",
+            "x.exr",
+        ],
+        vec![
+            "reference",
+            "scenes/furnace.toml",
+            "--width",
+            "100000",
+            "-o",
+            "x.exr",
+        ],
+        vec![
+            "reference",
+            "scenes/furnace.toml",
+            "--exposure",
+            "-1",
+            "-o",
+            "x.png",
+        ],
+        vec![
+            "reference",
+            "scenes/furnace.toml",
+            "-o",
+            "x.bmp",
+            "--spp",
+            "1",
+            "--width",
+            "2",
+            "--height",
+            "2",
+        ],
+        vec!["--threads", "0", "info", "scenes/furnace.toml"],
+    ] {
+        let o = radcast(&args);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(
+            !text(&o.stderr).contains("panicked"),
+            "{args:?}: {}",
+            text(&o.stderr)
+        );
+    }
+}
