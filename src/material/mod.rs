@@ -245,6 +245,12 @@ impl Material {
         self.eval_pdf(n, wo, wi, mode, LobeSet::All).0
     }
 
+    /// [`Material::eval`] and [`Material::pdf`] in one pass (next-event estimation needs
+    /// both, and they share the frame, the lobe probabilities and the microfacet terms).
+    pub fn eval_and_pdf(&self, n: Vec3, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+        self.eval_pdf(n, wo, wi, mode, LobeSet::All)
+    }
+
     /// Solid-angle pdf of [`Material::sample`] producing `wi` through a non-delta lobe: the sum
     /// over non-delta lobes of selection probability ([`Material::lobe_probabilities`]) times
     /// the lobe's pdf. Delta lobes add nothing, so the integral over the sphere is at most the

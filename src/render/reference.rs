@@ -142,7 +142,7 @@ impl<'a> Tracer<'a> {
                     let le = self.scene.material_of(ls.object).emitted(y.normal, -wi);
                     let cos_l = y.normal.dot(wi).abs();
                     if le != Rgb::ZERO && cos_l > 0.0 {
-                        let f = mat.eval(n, wo, wi, TransportMode::Radiance);
+                        let (f, bsdf_pdf) = mat.eval_and_pdf(n, wo, wi, TransportMode::Radiance);
                         if f != Rgb::ZERO {
                             stats.shadow_rays += 1;
                             let blocked = self
@@ -150,7 +150,7 @@ impl<'a> Tracer<'a> {
                                 .occluded(hit.point, hit.error, n, y.point, y.error, y.normal);
                             if !blocked {
                                 let light_pdf = ls.pdf_area * dist2 / cos_l;
-                                let w = power_heuristic(light_pdf, mat.pdf(n, wo, wi));
+                                let w = power_heuristic(light_pdf, bsdf_pdf);
                                 l += beta * f * le * (n.dot(wi).abs() * w / light_pdf);
                             }
                         }
