@@ -178,10 +178,11 @@ impl Cone {
         )
     }
 
-    /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
-    /// side.
-    #[inline]
-    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+    /// The hit with `t` in `(tmin, tmax)` after every accept/reject test: its ray parameter and
+    /// the point of the ray in the local frame; the part [`Cone::intersect`] and
+    /// [`Cone::intersect_t`] share.
+    #[inline(always)]
+    fn hit_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, DVec3)> {
         let mut o = ray.origin.as_dvec3() - self.b64;
         let d = ray.dir.as_dvec3();
         // From far away, first move the origin along the ray to its closest approach to the
@@ -206,10 +207,24 @@ impl Cone {
         let c = (rho - ro) * (rho + ro);
         let roots = quadratic_roots(a, b, c, b * b - a * c)?;
         // Within the height range the radius r0 + k z is >= 0: only the right nappe is hit.
-        first_axial_hit(roots, shift, o, d, self.h64, tmin, tmax, |c, s, z| {
-            let uv = Vec2::new(angle_fraction(s, c), self.v_of_zeta(z / self.h64));
-            self.surface(c, s, z, uv)
-        })
+        first_axial_t(roots, shift, o, d, self.h64, tmin, tmax)
+    }
+
+    /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
+    /// side.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let (t32, p) = self.hit_t(ray, tmin, tmax)?;
+        // Project onto the surface: radially onto the circle at that height.
+        let (c, s, z) = axial_projection(p, self.h64);
+        let uv = Vec2::new(angle_fraction(s, c), self.v_of_zeta(z / self.h64));
+        Some(self.surface(c, s, z, uv).into_hit(t32))
+    }
+
+    /// The `t` of [`Cone::intersect`]'s hit (bit for bit), without building the hit.
+    #[inline]
+    pub fn intersect_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<f32> {
+        self.hit_t(ray, tmin, tmax).map(|h| h.0)
     }
 
     /// Tight axis-aligned bounds of the two end circles (padded by the rounding error).
@@ -232,19 +247,24 @@ impl Cone {
     /// The surface point at `uv` (clamped to `[0,1]^2`).
     pub fn at_uv(&self, uv: Vec2) -> SurfacePoint {
         let uv = uv.clamp(Vec2::ZERO, Vec2::ONE);
-        let v = uv.y as f64;
+        let zeta = self.zeta_of_v(uv.y as f64);
+        let (s, c) = (TAU * uv.x as f64).sin_cos();
+        self.surface(c, s, zeta * self.h64, uv)
+    }
+
+    /// The height fraction at area fraction `v` in `[0, 1]`.
+    #[inline]
+    fn zeta_of_v(&self, v: f64) -> f64 {
         // Invert v(zeta) without cancellation: the radius is sqrt(r0^2 (1-v) + r1^2 v) and
         // zeta = (r0 + r1) v / (r0 + r(v)), the rationalised root of the quadratic (finite for
         // equal radii, and for r0 = 0 it is sqrt(v)).
         let r = (self.r0 * self.r0 * (1.0 - v) + self.r1 * self.r1 * v).sqrt();
         let den = self.r0 + r;
-        let zeta = if den > 0.0 {
+        if den > 0.0 {
             ((self.r0 + self.r1) * v / den).clamp(0.0, 1.0)
         } else {
             0.0
-        };
-        let (s, c) = (TAU * uv.x as f64).sin_cos();
-        self.surface(c, s, zeta * self.h64, uv)
+        }
     }
 
     /// Parameters of `p`: its angle around the axis and the area fraction at its clamped height.
@@ -265,6 +285,56 @@ impl Cone {
     /// Uniform point by area; the map is equal-area, so this is `at_uv(u)`.
     pub fn sample_uniform(&self, u: Vec2) -> SurfacePoint {
         self.at_uv(u)
+    }
+
+    /// The point `(radius, height)` of the generator at area fraction `v`, as [`Cone::at_uv`]
+    /// places it.
+    #[inline]
+    fn generator(&self, v: f32) -> (f64, f64) {
+        let z = self.zeta_of_v(v as f64) * self.h64;
+        ((self.r0 + self.k * z).max(0.0), z)
+    }
+
+    /// Bounds of the `[u0,u1] x [v0,v1]` band: along each world axis the coordinate is
+    /// `base_i + rho (x_i cos phi + y_i sin phi) + axis_i z` with `(rho, z)` on a straight
+    /// generator segment; for a fixed angle it is affine along the segment, for a fixed height
+    /// affine in the angular term, so the extremes are at the segment's ends combined with the
+    /// angular term's extremes (at the ends of the angle range or where that axis peaks inside
+    /// it). Exact, padded by the rounding error.
+    pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
+        let r = uv_rect(u0, u1, v0, v1);
+        if is_whole(r) {
+            return self.bounds();
+        }
+        let [u0, u1, v0, v1] = r;
+        revolved_bounds(
+            self.b64,
+            (self.x64, self.y64, self.a64),
+            (TAU * u0 as f64, TAU * u1 as f64),
+            self.generator(v0),
+            self.generator(v1),
+            self.scale,
+        )
+    }
+
+    /// The cone of the outward normals of the `[u0,u1] x [v0,v1]` band (they depend on the
+    /// angle only and make a constant angle with the axis): for less than half a turn, the
+    /// smallest cone, through the normals at both ends of the angle range; otherwise the cone
+    /// about the axis (or its opposite, on the side the normals lean to) through all of them.
+    pub fn normal_cone_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> (Vec3, f32) {
+        let [u0, u1, _, _] = uv_rect(u0, u1, v0, v1).map(f64::from);
+        revolved_normal_cone(
+            (self.x64, self.y64, self.a64),
+            self.n_rad,
+            self.n_ax,
+            (TAU * u0, TAU * u1),
+        )
+    }
+
+    /// Uniform point by area in the `[u0,u1] x [v0,v1]` part: the map is equal-area, so this
+    /// is `at_uv` of the point of the rectangle at fractions `u`.
+    pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
+        self.at_uv(lerp_rect(uv_rect(u0, u1, v0, v1), u))
     }
 }
 
@@ -516,5 +586,44 @@ mod tests {
         let mut rng = Rng::new(84, 0);
         let c = random_cone(&mut rng, 1.0, Vec3::ZERO, 2);
         check_dispatch(&Shape::Cone(c.clone()), 85, &|r, a, b| c.intersect(r, a, b));
+    }
+
+    #[test]
+    fn uv_rect_queries() {
+        let mut rng = Rng::new(130, 0);
+        for (i, &(size, offset)) in RECT_SCALES.iter().enumerate() {
+            for kind in 0..4 {
+                let c = random_cone(&mut rng, size, offset, kind);
+                check_uv_rects(&Shape::Cone(c), 131 + 4 * i as u64 + kind as u64);
+            }
+        }
+        // 45 degrees, apex up: the normals lean up by 45 degrees. All the way round: the cone
+        // about +z of 45 degrees; a quarter: through the two end normals.
+        let c = Cone::new(Vec3::ZERO, 2.0, Vec3::Z * 2.0, 0.0).unwrap();
+        let (axis, cos) = c.normal_cone_of_uv_rect(0.0, 1.0, 0.0, 1.0);
+        assert!(axis.abs_diff_eq(Vec3::Z, 1e-6), "{axis}");
+        assert!(
+            (cos - std::f32::consts::FRAC_1_SQRT_2).abs() < 2e-6,
+            "{cos}"
+        );
+        let (x, y) = (c.tangent(), Vec3::Z.cross(c.tangent()));
+        let (n0, n1) = ((x + Vec3::Z).normalize(), (y + Vec3::Z).normalize());
+        let (axis, cos) = c.normal_cone_of_uv_rect(0.0, 0.25, 0.3, 0.6);
+        assert!(axis.abs_diff_eq((n0 + n1).normalize(), 1e-6), "{axis}");
+        assert!((cos - axis.dot(n0)).abs() < 2e-6, "{cos}");
+        // The lower half by area, v <= 1/2 (radius from 2 down to sqrt(2)), all round.
+        let b = c.bounds_of_uv_rect(0.0, 1.0, 0.0, 0.5);
+        let h = 2.0 - 2f32.sqrt();
+        assert!(b.min.abs_diff_eq(Vec3::new(-2.0, -2.0, 0.0), 1e-5), "{b:?}");
+        assert!(b.max.abs_diff_eq(Vec3::new(2.0, 2.0, h), 1e-5), "{b:?}");
+    }
+
+    #[test]
+    fn intersect_t_matches_intersect() {
+        let mut rng = Rng::new(150, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let c = random_cone(&mut rng, size, offset, i as u32);
+            check_intersect_t(&Shape::Cone(c), 151 + i as u64);
+        }
     }
 }

@@ -119,10 +119,11 @@ impl Cylinder {
         )
     }
 
-    /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
-    /// side. Rays parallel to the axis miss.
-    #[inline]
-    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+    /// The hit with `t` in `(tmin, tmax)` after every accept/reject test: its ray parameter and
+    /// the point of the ray in the local frame; the part [`Cylinder::intersect`] and
+    /// [`Cylinder::intersect_t`] share.
+    #[inline(always)]
+    fn hit_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, DVec3)> {
         let o = in_frame(
             ray.origin.as_dvec3() - self.b64,
             self.x64,
@@ -145,10 +146,24 @@ impl Cylinder {
         let rho = ox.hypot(oy);
         let c = (rho - self.r64) * (rho + self.r64);
         let roots = quadratic_roots(a, b, c, disc)?;
-        first_axial_hit(roots, 0.0, o, d, self.h64, tmin, tmax, |c, s, z| {
-            let uv = Vec2::new(angle_fraction(s, c), self.v_of_z(z));
-            self.surface(c, s, z, uv)
-        })
+        first_axial_t(roots, 0.0, o, d, self.h64, tmin, tmax)
+    }
+
+    /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
+    /// side. Rays parallel to the axis miss.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let (t32, p) = self.hit_t(ray, tmin, tmax)?;
+        // Project onto the surface: radially onto the circle at that height.
+        let (c, s, z) = axial_projection(p, self.h64);
+        let uv = Vec2::new(angle_fraction(s, c), self.v_of_z(z));
+        Some(self.surface(c, s, z, uv).into_hit(t32))
+    }
+
+    /// The `t` of [`Cylinder::intersect`]'s hit (bit for bit), without building the hit.
+    #[inline]
+    pub fn intersect_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<f32> {
+        self.hit_t(ray, tmin, tmax).map(|h| h.0)
     }
 
     /// The height fraction `v` of the height `z`.
@@ -191,6 +206,46 @@ impl Cylinder {
     /// Uniform point by area; the map is equal-area, so this is `at_uv(u)`.
     pub fn sample_uniform(&self, u: Vec2) -> SurfacePoint {
         self.at_uv(u)
+    }
+
+    /// Bounds of the `[u0,u1] x [v0,v1]` band: along each world axis the coordinate is
+    /// `base_i + r (x_i cos phi + y_i sin phi) + axis_i z`, a sum of a term in the angle
+    /// (extremes at the ends of its range or where that axis peaks inside it) and one in the
+    /// height (extremes at the ends). Exact, padded by the rounding error.
+    pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
+        let r = uv_rect(u0, u1, v0, v1);
+        if is_whole(r) {
+            return self.bounds();
+        }
+        let [u0, u1, v0, v1] = r.map(f64::from);
+        revolved_bounds(
+            self.b64,
+            (self.x64, self.y64, self.a64),
+            (TAU * u0, TAU * u1),
+            (self.r64, v0 * self.h64),
+            (self.r64, v1 * self.h64),
+            self.scale,
+        )
+    }
+
+    /// The cone of the outward normals of the `[u0,u1] x [v0,v1]` band (they depend on the
+    /// angle only): for less than half a turn, the cone through the normals at both ends of
+    /// the angle range, of half-angle half that range; otherwise the cone of 90 degrees about
+    /// the axis.
+    pub fn normal_cone_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> (Vec3, f32) {
+        let [u0, u1, _, _] = uv_rect(u0, u1, v0, v1).map(f64::from);
+        revolved_normal_cone(
+            (self.x64, self.y64, self.a64),
+            1.0,
+            0.0,
+            (TAU * u0, TAU * u1),
+        )
+    }
+
+    /// Uniform point by area in the `[u0,u1] x [v0,v1]` part: the map is equal-area, so this
+    /// is `at_uv` of the point of the rectangle at fractions `u`.
+    pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
+        self.at_uv(lerp_rect(uv_rect(u0, u1, v0, v1), u))
     }
 }
 
@@ -380,5 +435,49 @@ mod tests {
         check_dispatch(&Shape::Cylinder(c.clone()), 65, &|r, a, b| {
             c.intersect(r, a, b)
         });
+    }
+
+    #[test]
+    fn uv_rect_queries() {
+        let mut rng = Rng::new(110, 0);
+        for (i, &(size, offset)) in RECT_SCALES.iter().enumerate() {
+            let b = offset + rand_dir(&mut rng) * size * 0.3;
+            let c = Cylinder::new(b, b + rand_dir(&mut rng) * size, 0.4 * size).unwrap();
+            check_uv_rects(&Shape::Cylinder(c), 111 + i as u64);
+        }
+        let c = Cylinder::new(Vec3::ONE, Vec3::new(1.0, 1.0, 3.0), 1.0).unwrap();
+        check_uv_rects(&Shape::Cylinder(c.clone()), 117);
+        // A quarter of the tube, from the tangent x towards y = axis x x: the cone through the
+        // normals x and y.
+        let (x, y) = (c.tangent(), Vec3::Z.cross(c.tangent()));
+        let (axis, cos) = c.normal_cone_of_uv_rect(0.0, 0.25, 0.2, 0.3);
+        assert!(axis.abs_diff_eq((x + y).normalize(), 1e-6), "{axis}");
+        assert!(
+            (cos - std::f32::consts::FRAC_1_SQRT_2).abs() < 2e-6,
+            "{cos}"
+        );
+        let b = c.bounds_of_uv_rect(0.0, 0.25, 0.5, 1.0);
+        let base = Vec3::new(1.0, 1.0, 2.0);
+        let want = Aabb::from_points([base + x, base + y, base + (x + y) * 0.5f32.sqrt()])
+            .union(Aabb::from_points([base + x, base + y]).expanded(0.0))
+            .with_point(base + x + Vec3::Z)
+            .with_point(base + y + Vec3::Z);
+        assert!(b.min.abs_diff_eq(want.min, 1e-5) && b.max.abs_diff_eq(want.max, 1e-5));
+        // More than half a turn: 90 degrees about the axis.
+        let (axis, cos) = c.normal_cone_of_uv_rect(0.1, 0.8, 0.0, 1.0);
+        assert!(
+            axis.abs_diff_eq(Vec3::Z, 1e-6) && cos.abs() < 2e-6,
+            "{axis} {cos}"
+        );
+    }
+
+    #[test]
+    fn intersect_t_matches_intersect() {
+        let mut rng = Rng::new(118, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let b = offset + rand_dir(&mut rng) * size * 0.3;
+            let c = Cylinder::new(b, b + rand_dir(&mut rng) * size, 0.4 * size).unwrap();
+            check_intersect_t(&Shape::Cylinder(c), 119 + i as u64);
+        }
     }
 }

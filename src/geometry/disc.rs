@@ -139,17 +139,32 @@ impl Disc {
         Vec2::new(angle_fraction(y, x), (v as f32).clamp(0.0, 1.0))
     }
 
-    /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
-    #[inline]
-    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+    /// The ray parameter and in-plane coordinates `(x, y)` of the hit with `t` in
+    /// `(tmin, tmax)`, after every accept/reject test: the part [`Disc::intersect`] and
+    /// [`Disc::intersect_t`] share.
+    #[inline(always)]
+    fn hit_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f64, f64)> {
         let (t32, rel) = plane_hit(ray, self.c64, self.n64, tmin, tmax)?;
         let (x, y) = (self.x64.dot(rel), self.y64.dot(rel));
         let rho2 = x * x + y * y;
         if rho2 > self.r2 * (1.0 + 2.0 * EDGE_EPS) || rho2 < self.ri2 * (1.0 - 2.0 * EDGE_EPS) {
             return None;
         }
+        Some((t32, x, y))
+    }
+
+    /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let (t32, x, y) = self.hit_t(ray, tmin, tmax)?;
         // The point rebuilt from its in-plane coordinates lies on the plane to f64 precision.
         Some(self.surface(x, y, self.uv_local(x, y)).into_hit(t32))
+    }
+
+    /// The `t` of [`Disc::intersect`]'s hit (bit for bit), without building the hit.
+    #[inline]
+    pub fn intersect_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<f32> {
+        self.hit_t(ray, tmin, tmax).map(|h| h.0)
     }
 
     /// Tight axis-aligned bounds of the outer rim (padded by the rounding error).
@@ -166,7 +181,7 @@ impl Disc {
     /// The surface point at `uv` (clamped to `[0,1]^2`).
     pub fn at_uv(&self, uv: Vec2) -> SurfacePoint {
         let uv = uv.clamp(Vec2::ZERO, Vec2::ONE);
-        let rho = (self.ri2 + uv.y as f64 * (self.r2 - self.ri2)).sqrt();
+        let rho = self.rho_of_v(uv.y);
         let (s, c) = (TAU * uv.x as f64).sin_cos();
         self.surface(rho * c, rho * s, uv)
     }
@@ -185,6 +200,43 @@ impl Disc {
     /// Uniform point by area; the map is equal-area, so this is `at_uv(u)`.
     pub fn sample_uniform(&self, u: Vec2) -> SurfacePoint {
         self.at_uv(u)
+    }
+
+    /// The radius at area fraction `v`, as [`Disc::at_uv`] computes it.
+    #[inline]
+    fn rho_of_v(&self, v: f32) -> f64 {
+        (self.ri2 + v as f64 * (self.r2 - self.ri2)).sqrt()
+    }
+
+    /// Bounds of the ring sector `[u0,u1] x [v0,v1]`: along each world axis the coordinate is
+    /// `rho (x_i cos phi + y_i sin phi)`, so the extremes are at the sector's two radii and at
+    /// the ends of its angle range or the angles inside it where that axis peaks (exact, padded
+    /// by the rounding error).
+    pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
+        let r = uv_rect(u0, u1, v0, v1);
+        if is_whole(r) {
+            return self.bounds();
+        }
+        let [u0, u1, v0, v1] = r;
+        revolved_bounds(
+            self.c64,
+            (self.x64, self.y64, self.n64),
+            (TAU * u0 as f64, TAU * u1 as f64),
+            (self.rho_of_v(v0), 0.0),
+            (self.rho_of_v(v1), 0.0),
+            self.scale,
+        )
+    }
+
+    /// `(normal, 1.0)`: the front normal is constant.
+    pub fn normal_cone_of_uv_rect(&self, _u0: f32, _u1: f32, _v0: f32, _v1: f32) -> (Vec3, f32) {
+        (self.normal, 1.0)
+    }
+
+    /// Uniform point by area in the `[u0,u1] x [v0,v1]` part: the map is equal-area, so this
+    /// is `at_uv` of the point of the rectangle at fractions `u`.
+    pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
+        self.at_uv(lerp_rect(uv_rect(u0, u1, v0, v1), u))
     }
 }
 
@@ -385,5 +437,39 @@ mod tests {
         let mut rng = Rng::new(43, 0);
         let d = random_disc(&mut rng, 1.0, Vec3::ZERO, true);
         check_dispatch(&Shape::Disc(d.clone()), 44, &|r, a, b| d.intersect(r, a, b));
+    }
+
+    #[test]
+    fn uv_rect_queries() {
+        let mut rng = Rng::new(94, 0);
+        for (i, &(size, offset)) in RECT_SCALES.iter().enumerate() {
+            for ring in [false, true] {
+                let d = random_disc(&mut rng, size, offset, ring);
+                check_uv_rects(&Shape::Disc(d), 95 + 2 * i as u64 + ring as u64);
+            }
+        }
+        // Axis-aligned normals: the arc extremes fall on the range ends.
+        for n in [Vec3::Z, -Vec3::Z, Vec3::X] {
+            let d = Disc::new(Vec3::ONE, n, 1.0, 0.2).unwrap();
+            check_uv_rects(&Shape::Disc(d), 96);
+        }
+        // The quarter ring of angles [0, 90] degrees from the tangent x towards y = n x x:
+        // from radius 1 to 2 it spans [0, 2] along x and y, and the arc's extreme (at 45
+        // degrees, radius 2) reaches sqrt(2) along x + y.
+        let d = Disc::new(Vec3::ZERO, Vec3::Z, 2.0, 1.0).unwrap();
+        let (x, y) = (d.tangent(), Vec3::Z.cross(d.tangent()));
+        let b = d.bounds_of_uv_rect(0.0, 0.25, 0.0, 1.0);
+        let want = Aabb::from_points([x, x * 2.0, y, y * 2.0, (x + y) * 2f32.sqrt()]);
+        assert!(b.min.abs_diff_eq(want.min, 1e-5) && b.max.abs_diff_eq(want.max, 1e-5));
+        assert_eq!(d.normal_cone_of_uv_rect(0.1, 0.2, 0.3, 0.4), (Vec3::Z, 1.0));
+    }
+
+    #[test]
+    fn intersect_t_matches_intersect() {
+        let mut rng = Rng::new(97, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let d = random_disc(&mut rng, size, offset, i % 2 == 1);
+            check_intersect_t(&Shape::Disc(d), 98 + i as u64);
+        }
     }
 }

@@ -2,8 +2,9 @@
 //!
 //! Owns ray intersection, bounds, area, uniform area sampling, and each shape's (u, v)
 //! parameterisation onto `[0,1]^2` with its inverse. Nothing is tessellated. The radiosity
-//! hierarchy subdivides objects in (u, v), so every shape also answers the exact area of a
-//! (u, v) rectangle.
+//! hierarchy subdivides objects in (u, v), so every shape also answers, for a (u, v) rectangle
+//! (an *element*): its exact area, a conservative box, a cone holding its normals, and
+//! uniform-by-area samples. Rectangles are clamped to `[0,1]^2` and their bounds put in order.
 //!
 //! Invariants every shape keeps (checked by its constructor, which returns a
 //! [`GeometryError`] otherwise, and by the tests):
@@ -18,6 +19,12 @@
 //! - [`Hit::error`] bounds the absolute error of [`Hit::point`] in every coordinate, so that
 //!   [`offset_origin`] moves a spawned ray's origin off the surface without acne at any scene
 //!   scale.
+//! - [`Shape::intersect_t`] is [`Shape::intersect`] without the hit record: the same `t` and the
+//!   same accept/reject decision, bit for bit (both run the same code up to the decision);
+//! - for every rectangle `r` of `[0,1]^2`, `bounds_of_uv_rect(r)` contains every point `at_uv`
+//!   returns in `r` (and equals `bounds()` for the whole domain), `normal_cone_of_uv_rect(r)`
+//!   contains every normal there, and `sample_uv_rect(r, _)` stays in `r` with pdf
+//!   `1 / area_of_uv_rect(r)` by area.
 
 mod aabb;
 mod cone;
@@ -192,9 +199,43 @@ impl Shape {
         dispatch!(self, s => s.intersect(ray, tmin, tmax))
     }
 
+    /// The `t` of [`Shape::intersect`]'s hit, without building the hit: the same value and the
+    /// same hit-or-miss decision, bit for bit, at a fraction of the cost (no parameters, no
+    /// normal, no projection onto the surface). For shadow rays.
+    #[inline]
+    pub fn intersect_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<f32> {
+        dispatch!(self, s => s.intersect_t(ray, tmin, tmax))
+    }
+
     /// Axis-aligned bounds (conservative, never empty).
     pub fn bounds(&self) -> Aabb {
         dispatch!(self, s => s.bounds())
+    }
+
+    /// Conservative, tight axis-aligned bounds of the part of the surface whose parameters lie
+    /// in `[u0,u1] x [v0,v1]` (clamped to `[0,1]^2`, ends in either order): every point
+    /// [`Shape::at_uv`] returns there is inside, and the whole domain gives exactly
+    /// [`Shape::bounds`]. Each shape finds the extremes analytically (see the shapes' docs), so
+    /// the box is exact up to a few ulps of padding.
+    pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
+        dispatch!(self, s => s.bounds_of_uv_rect(u0, u1, v0, v1))
+    }
+
+    /// A cone `(axis, cos_half_angle)` holding every front normal of the part of the surface
+    /// whose parameters lie in `[u0,u1] x [v0,v1]`: `axis` is unit and every normal `n` there
+    /// has `axis . n >= cos_half_angle` (the half-angle may exceed 90 degrees, down to -1).
+    /// Planar shapes return exactly `(normal, 1.0)`, their normal being the same f32 vector
+    /// everywhere; curved ones widen the cone by [`NORMAL_CONE_SLACK`] in the cosine so that
+    /// the test holds for the f32 normals they report.
+    pub fn normal_cone_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> (Vec3, f32) {
+        dispatch!(self, s => s.normal_cone_of_uv_rect(u0, u1, v0, v1))
+    }
+
+    /// A point distributed uniformly by area over the part of the surface whose parameters
+    /// lie in `[u0,u1] x [v0,v1]`, from two uniform numbers in `[0,1)`; its pdf with respect to
+    /// area is `1 / area_of_uv_rect(u0, u1, v0, v1)`, and its `uv` lies in the rectangle.
+    pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
+        dispatch!(self, s => s.sample_uv_rect(u0, u1, v0, v1, u))
     }
 
     /// Surface area (one side).
@@ -446,16 +487,18 @@ fn plane_hit(ray: &Ray, origin: DVec3, n: DVec3, tmin: f32, tmax: f32) -> Option
     Some((t32, o + d * t - origin))
 }
 
-/// The first hit, among the roots `t0 <= t1` of a tube or cone about the z axis of a local
-/// frame, that lies in `(tmin, tmax)` and between heights 0 and `h` (within [`EDGE_EPS`]).
+/// The first root, among `t0 <= t1` of a tube or cone about the z axis of a local frame, that
+/// lies in `(tmin, tmax)` and between heights 0 and `h` (within [`EDGE_EPS`]): its ray
+/// parameter (accepted as by [`accept_t`]) and the point of the ray there, in the frame.
 ///
 /// `o` and `d` are the ray's origin and direction in that frame; the roots are parameters
 /// along `o + t d`, and `shift` is added to them to give the parameter along the caller's ray.
-/// `surface(cos, sin, z)` builds the surface point at the angle of the hit and its height
-/// clamped to `[0, h]` (the hit projected onto the surface).
-#[inline]
+/// Every accept/reject decision of the intersector is made here, so that
+/// `intersect_t` (which stops here) and `intersect` (which goes on to [`axial_projection`])
+/// agree exactly.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn first_axial_hit(
+fn first_axial_t(
     (t0, t1): (f64, f64),
     shift: f64,
     o: DVec3,
@@ -463,8 +506,7 @@ fn first_axial_hit(
     h: f64,
     tmin: f32,
     tmax: f32,
-    surface: impl Fn(f64, f64, f64) -> SurfacePoint,
-) -> Option<Hit> {
+) -> Option<(f32, DVec3)> {
     let (zlo, zhi) = (-EDGE_EPS * h, h * (1.0 + EDGE_EPS));
     for t in [t0, t1] {
         let Some(t32) = accept_t(t + shift, tmin, tmax) else {
@@ -474,17 +516,174 @@ fn first_axial_hit(
         if !(z >= zlo && z <= zhi) {
             continue;
         }
-        // Project onto the surface: radially onto the circle at that height.
-        let (px, py) = (o.x + d.x * t, o.y + d.y * t);
-        let pr = px.hypot(py);
-        let (c, s) = if pr > 0.0 {
-            (px / pr, py / pr)
-        } else {
-            (1.0, 0.0)
-        };
-        return Some(surface(c, s, z.clamp(0.0, h)).into_hit(t32));
+        return Some((t32, DVec3::new(o.x + d.x * t, o.y + d.y * t, z)));
     }
     None
+}
+
+/// The projection of the local point `p` (from [`first_axial_t`]) onto a surface of revolution
+/// about the z axis of height `h`: the angle `(cos, sin)` of `p` around the axis (angle 0 on
+/// the axis itself) and its height clamped to `[0, h]`.
+#[inline]
+fn axial_projection(p: DVec3, h: f64) -> (f64, f64, f64) {
+    let pr = p.x.hypot(p.y);
+    let (c, s) = if pr > 0.0 {
+        (p.x / pr, p.y / pr)
+    } else {
+        (1.0, 0.0)
+    };
+    (c, s, p.z.clamp(0.0, h))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Helpers of the per-element queries (bounds, normal cones and samples of (u, v) rectangles).
+// ---------------------------------------------------------------------------------------------
+
+/// How much curved shapes widen their normal cones, in the cosine of the half-angle: it covers
+/// the rounding of the f32 normals the shapes report and of the f32 axis (a few `1e-8` each).
+pub const NORMAL_CONE_SLACK: f32 = 1e-6;
+
+/// The rectangle `[u0,u1] x [v0,v1]` clamped to `[0,1]^2`, each range in increasing order.
+/// NaNs become 0 (rectangles come from the hierarchy's arithmetic, never from the user).
+#[inline]
+fn uv_rect(u0: f32, u1: f32, v0: f32, v1: f32) -> [f32; 4] {
+    let c = |x: f32| if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
+    let (u0, u1, v0, v1) = (c(u0), c(u1), c(v0), c(v1));
+    [u0.min(u1), u0.max(u1), v0.min(v1), v0.max(v1)]
+}
+
+/// True when the (clamped) rectangle is the whole domain `[0,1]^2`.
+#[inline]
+fn is_whole([u0, u1, v0, v1]: [f32; 4]) -> bool {
+    u0 == 0.0 && u1 == 1.0 && v0 == 0.0 && v1 == 1.0
+}
+
+/// `a + (b - a) t` for `a <= b` and `t` in `[0, 1]`, in f64 (exact difference), kept in
+/// `[a, b]` after rounding to f32.
+#[inline]
+fn lerp_in(a: f32, b: f32, t: f32) -> f32 {
+    let x = a as f64 + (b as f64 - a as f64) * t as f64;
+    (x as f32).clamp(a, b)
+}
+
+/// The point of the rectangle at fractions `u` in `[0,1)^2` of its sides (a uniform point of
+/// the rectangle for uniform `u`).
+#[inline]
+fn lerp_rect([u0, u1, v0, v1]: [f32; 4], u: Vec2) -> Vec2 {
+    Vec2::new(lerp_in(u0, u1, u.x), lerp_in(v0, v1, u.y))
+}
+
+/// Minimum and maximum of `a cos t + b sin t` over `t` in `[t0, t1]` (`t0 <= t1`): the values
+/// at the ends, and `+-hypot(a, b)` where the peak (`t = atan2(b, a)`) or the trough (half a
+/// turn on) falls inside, modulo a full turn. Ends are evaluated as `sin_cos` of `t0`, `t1`,
+/// exactly as the shapes' `at_uv` evaluates angles.
+fn cos_sin_range(a: f64, b: f64, t0: f64, t1: f64) -> (f64, f64) {
+    let f = |t: f64| {
+        let (s, c) = t.sin_cos();
+        a * c + b * s
+    };
+    let (f0, f1) = (f(t0), f(t1));
+    let (mut lo, mut hi) = (f0.min(f1), f0.max(f1));
+    let amp = a.hypot(b);
+    if amp > 0.0 {
+        let peak = b.atan2(a);
+        // Whether peak + k 2 pi lies in [t0, t1] for some integer k.
+        let hits = |x: f64| x + TAU * ((t0 - x) / TAU).ceil() <= t1;
+        if hits(peak) {
+            hi = amp;
+        }
+        if hits(peak + 0.5 * TAU) {
+            lo = -amp;
+        }
+    }
+    (lo, hi)
+}
+
+/// Bounds of a patch of a surface of revolution: the points `c + rho (x cos phi + y sin phi) +
+/// a z` for `phi` in `[phi0, phi1]` and `(rho, z)` on the segment from `g0` to `g1` (a disc
+/// sector, a band of a tube or cone), `(x, y, a)` orthonormal.
+///
+/// Exact: along each world axis `i` the coordinate is `c_i + rho g_i(phi) + a_i z` with
+/// `g_i = x_i cos phi + y_i sin phi`. For fixed `(rho, z)` it is affine in `g_i`, which takes
+/// every value of `[min g_i, max g_i]` ([`cos_sin_range`]); for fixed `phi` it is affine along
+/// the segment. So the extremes are among the four combinations of the ends of both.
+#[allow(clippy::too_many_arguments)]
+fn revolved_bounds(
+    c: DVec3,
+    (x, y, a): (DVec3, DVec3, DVec3),
+    (phi0, phi1): (f64, f64),
+    g0: (f64, f64),
+    g1: (f64, f64),
+    scale: f64,
+) -> Aabb {
+    let (mut lo, mut hi) = (DVec3::ZERO, DVec3::ZERO);
+    for i in 0..3 {
+        let (gmin, gmax) = cos_sin_range(x[i], y[i], phi0, phi1);
+        let (mut l, mut h) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (rho, z) in [g0, g1] {
+            for g in [gmin, gmax] {
+                let p = c[i] + rho * g + a[i] * z;
+                l = l.min(p);
+                h = h.max(p);
+            }
+        }
+        lo[i] = l;
+        hi[i] = h;
+    }
+    padded_bounds(lo, hi, scale)
+}
+
+/// The cone of the normals `n_rad (x cos phi + y sin phi) + n_ax a` (unit, `(x, y, a)`
+/// orthonormal) for `phi` in `[phi0, phi1]`: an arc of a circle of directions about `a`.
+///
+/// With `w` half the angular width and `m` the middle direction, for `w < 90` degrees the
+/// smallest cone is the one through both ends of the arc: axis `normalize(n_rad cos w m +
+/// n_ax a)` (the mean of the two ends) and cosine `hypot(n_rad cos w, n_ax)`; every
+/// intermediate normal is closer to that axis than the ends are. Wider arcs take the cone about
+/// `+-a` (the side of `n_ax`) of cosine `|n_ax|`, which holds the whole circle and meets the
+/// first one at `w = 90` degrees.
+fn revolved_normal_cone(
+    (x, y, a): (DVec3, DVec3, DVec3),
+    n_rad: f64,
+    n_ax: f64,
+    (phi0, phi1): (f64, f64),
+) -> (Vec3, f32) {
+    let w = 0.5 * (phi1 - phi0);
+    let cw = w.cos();
+    let (axis, cos) = if cw > 0.0 {
+        let (s, c) = (0.5 * (phi0 + phi1)).sin_cos();
+        let v = (x * c + y * s) * (n_rad * cw) + a * n_ax;
+        (v.normalize(), (n_rad * cw).hypot(n_ax))
+    } else if n_ax >= 0.0 {
+        (a, n_ax)
+    } else {
+        (-a, -n_ax)
+    };
+    widened_cone(axis, cos)
+}
+
+/// The cone `(axis, cos)` in f32, widened by [`NORMAL_CONE_SLACK`].
+#[inline]
+fn widened_cone(axis: DVec3, cos: f64) -> (Vec3, f32) {
+    let cos = (cos.min(1.0) - NORMAL_CONE_SLACK as f64).max(-1.0);
+    (axis.normalize().as_vec3(), cos as f32)
+}
+
+/// `t` in `[0, 1]` distributed with the density proportional to `(1 - t) d0 + t d1`
+/// (`d0, d1 >= 0`) from `xi` in `[0, 1)`: the inverse of the quadratic CDF in the rationalised
+/// form `xi (d0 + d1) / (d0 + sqrt((1 - xi) d0^2 + xi d1^2))`, without cancellation and exact
+/// for `d0 == d1`. A zero density (`d0 == d1 == 0`) is taken as constant.
+#[inline]
+fn sample_linear(xi: f64, d0: f64, d1: f64) -> f64 {
+    if d0 == d1 {
+        return xi;
+    }
+    let den = d0 + ((1.0 - xi) * d0 * d0 + xi * d1 * d1).sqrt();
+    if den > 0.0 {
+        (xi * (d0 + d1) / den).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
 }
 
 #[cfg(test)]

@@ -324,9 +324,11 @@ impl Polygon {
         Vec2::new((u as f32).clamp(0.0, 1.0), (v as f32).clamp(0.0, 1.0))
     }
 
-    /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
-    #[inline]
-    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+    /// The ray parameter and plane coordinates of the hit with `t` in `(tmin, tmax)`, after
+    /// every accept/reject test: the part [`Polygon::intersect`] and [`Polygon::intersect_t`]
+    /// share.
+    #[inline(always)]
+    fn hit_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, DVec2)> {
         let (t32, rel) = plane_hit(ray, self.c64, self.n64, tmin, tmax)?;
         let p = DVec2::new(self.x64.dot(rel), self.y64.dot(rel));
         // Inside every edge; for a triangle the edge q2 -> q3 is zero and always passes.
@@ -336,8 +338,22 @@ impl Polygon {
                 return None;
             }
         }
+        Some((t32, p))
+    }
+
+    /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let (t32, p) = self.hit_t(ray, tmin, tmax)?;
         // The point rebuilt from plane coordinates lies on the plane to f64 precision.
         Some(self.surface(p, self.uv_2d(p)).into_hit(t32))
+    }
+
+    /// The `t` of [`Polygon::intersect`]'s hit (bit for bit), without building the hit (in
+    /// particular without inverting the bilinear map).
+    #[inline]
+    pub fn intersect_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<f32> {
+        self.hit_t(ray, tmin, tmax).map(|h| h.0)
     }
 
     /// Axis-aligned bounds of the vertices (padded by the rounding error).
@@ -359,8 +375,14 @@ impl Polygon {
     pub fn at_uv(&self, uv: Vec2) -> SurfacePoint {
         let uv = uv.clamp(Vec2::ZERO, Vec2::ONE);
         let (u, v) = (uv.x as f64, uv.y as f64);
+        self.surface(self.plane_point(u, v), uv)
+    }
+
+    /// The bilinear map at `(u, v)`, in plane coordinates.
+    #[inline]
+    fn plane_point(&self, u: f64, v: f64) -> DVec2 {
         let (e, f, g) = self.bilinear();
-        self.surface(self.q[0] + e * u + f * v + g * (u * v), uv)
+        self.q[0] + e * u + f * v + g * (u * v)
     }
 
     /// Parameters of the projection of `p` onto the plane (the bilinear map inverted),
@@ -401,6 +423,50 @@ impl Polygon {
         let r = s.clamp(0.0, 1.0).sqrt();
         let p = a * (1.0 - r) + b * (r * (1.0 - t)) + c * (r * t);
         self.surface(p, self.uv_2d(p))
+    }
+
+    /// Bounds of the `[u0,u1] x [v0,v1]` part: a bilinear patch lies in the convex hull of its
+    /// four corners (each point is a convex combination of them, with the bilinear weights), and
+    /// the corners are on it, so the box of the corners is exact (padded by the rounding
+    /// error).
+    pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
+        let r = uv_rect(u0, u1, v0, v1);
+        if is_whole(r) {
+            return self.bounds();
+        }
+        let [u0, u1, v0, v1] = r.map(f64::from);
+        let c = [(u0, v0), (u1, v0), (u1, v1), (u0, v1)].map(|(u, v)| {
+            let p = self.plane_point(u, v);
+            self.c64 + self.x64 * p.x + self.y64 * p.y
+        });
+        let (lo, hi) = c[1..]
+            .iter()
+            .fold((c[0], c[0]), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        padded_bounds(lo, hi, self.scale)
+    }
+
+    /// `(normal, 1.0)`: the front normal is constant.
+    pub fn normal_cone_of_uv_rect(&self, _u0: f32, _u1: f32, _v0: f32, _v1: f32) -> (Vec3, f32) {
+        (self.n64.as_vec3(), 1.0)
+    }
+
+    /// A point uniform by area in the `[u0,u1] x [v0,v1]` part, sampled exactly in `(u, v)`:
+    /// the area density `j0 + j1 u + j2 v` is affine, so `v` is drawn from its marginal over
+    /// the rectangle (affine in `v`, the density at `u`'s midpoint) with `u.y`, then `u` from
+    /// the conditional (affine in `u`) with `u.x`, each by inverting its quadratic CDF
+    /// ([`sample_linear`]). The pdf by area is `1 / area_of_uv_rect`.
+    pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
+        let [a0, a1, b0, b1] = uv_rect(u0, u1, v0, v1);
+        let [j0, j1, j2] = self.jacobian();
+        let density = |u: f64, v: f64| (j0 + j1 * u + j2 * v).max(0.0);
+        let (u0, u1, v0, v1) = (a0 as f64, a1 as f64, b0 as f64, b1 as f64);
+        let um = 0.5 * (u0 + u1);
+        let tv = sample_linear(u.y as f64, density(um, v0), density(um, v1));
+        let v = (v0 + (v1 - v0) * tv) as f32;
+        let v = v.clamp(b0, b1);
+        let tu = sample_linear(u.x as f64, density(u0, v as f64), density(u1, v as f64));
+        let uu = ((u0 + (u1 - u0) * tu) as f32).clamp(a0, a1);
+        self.at_uv(Vec2::new(uu, v))
     }
 }
 
@@ -780,5 +846,63 @@ mod tests {
         check_dispatch(&Shape::Polygon(p.clone()), 26, &|r, a, b| {
             p.intersect(r, a, b)
         });
+    }
+
+    #[test]
+    fn uv_rect_queries() {
+        let mut rng = Rng::new(160, 0);
+        for (i, &(size, offset)) in RECT_SCALES.iter().enumerate() {
+            let p = good_quad(&mut rng, size, offset);
+            check_uv_rects(&Shape::Polygon(p), 161 + 2 * i as u64);
+            let t = Polygon::new(&random_convex(&mut rng, 3, size, offset)).unwrap();
+            check_uv_rects(&Shape::Polygon(t), 162 + 2 * i as u64);
+        }
+        // The strong trapezoid and the quad with a zero density corner of common_properties.
+        let tilt = |v: Vec3| Vec3::new(v.x, 0.6 * v.y, 0.8 * v.y + 0.1);
+        let trap = [
+            Vec3::ZERO,
+            Vec3::X * 2.0,
+            Vec3::new(1.1, 1.0, 0.0),
+            Vec3::new(0.9, 1.0, 0.0),
+        ];
+        let p = Polygon::new(&trap.map(tilt)).unwrap();
+        check_uv_rects(&Shape::Polygon(p), 175);
+        let flat = [Vec3::ZERO, Vec3::X, Vec3::X * 2.0, Vec3::new(0.5, 1.0, 0.0)];
+        let p = Polygon::new(&flat.map(tilt)).unwrap();
+        check_uv_rects(&Shape::Polygon(p), 176);
+        // The trapezoid (0,0) (4,0) (3,2) (1,2): the half v < 1/2 has area 3.5 and is sampled
+        // with its area density, 8 - 4 v in v: the median of v solves 8 v - 2 v^2 = 1.75.
+        let v = [
+            Vec3::new(0.0, 0.0, 2.0),
+            Vec3::new(4.0, 0.0, 2.0),
+            Vec3::new(3.0, 2.0, 2.0),
+            Vec3::new(1.0, 2.0, 2.0),
+        ];
+        let p = Polygon::new(&v).unwrap();
+        let sp = p.sample_uv_rect(0.0, 1.0, 0.0, 0.5, Vec2::new(0.5, 0.5));
+        let median = 2.0 - (4.0f32 - 1.75 / 2.0).sqrt();
+        assert!(
+            (sp.uv.y - median).abs() < 1e-6 && (sp.uv.x - 0.5).abs() < 1e-6,
+            "{}",
+            sp.uv
+        );
+        let b = p.bounds_of_uv_rect(0.0, 1.0, 0.5, 1.0);
+        assert!(b.min.abs_diff_eq(Vec3::new(0.5, 1.0, 2.0), 1e-5), "{b:?}");
+        assert!(b.max.abs_diff_eq(Vec3::new(3.5, 2.0, 2.0), 1e-5), "{b:?}");
+        assert_eq!(
+            p.normal_cone_of_uv_rect(0.0, 1.0, 0.0, 1.0),
+            (p.normal(), 1.0)
+        );
+    }
+
+    #[test]
+    fn intersect_t_matches_intersect() {
+        let mut rng = Rng::new(180, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let p = good_quad(&mut rng, size, offset);
+            check_intersect_t(&Shape::Polygon(p), 181 + 2 * i as u64);
+            let t = Polygon::new(&random_convex(&mut rng, 3, size, offset)).unwrap();
+            check_intersect_t(&Shape::Polygon(t), 182 + 2 * i as u64);
+        }
     }
 }

@@ -110,9 +110,11 @@ impl Quad {
         SurfacePoint::rounded(self.point64(s, t), self.scale, self.normal, uv)
     }
 
-    /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
-    #[inline]
-    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+    /// The ray parameter and plane coordinates `(s, t)` of the hit with `t` in `(tmin, tmax)`,
+    /// after every accept/reject test: the part [`Quad::intersect`] and [`Quad::intersect_t`]
+    /// share.
+    #[inline(always)]
+    fn hit_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f64, f64)> {
         let (t32, rel) = plane_hit(ray, self.o64, self.n64, tmin, tmax)?;
         let s = self.du.dot(rel);
         let r = self.dv.dot(rel);
@@ -121,12 +123,25 @@ impl Quad {
         if !(s >= lo && s <= hi && r >= lo && r <= hi) {
             return None;
         }
+        Some((t32, s, r))
+    }
+
+    /// Closest intersection with `t` in the open interval `(tmin, tmax)`.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let (t32, s, r) = self.hit_t(ray, tmin, tmax)?;
         let (s, r) = (s.clamp(0.0, 1.0), r.clamp(0.0, 1.0));
         // The point from the parametric form: on the plane to f64 precision.
         Some(
             self.surface(s, r, Vec2::new(s as f32, r as f32))
                 .into_hit(t32),
         )
+    }
+
+    /// The `t` of [`Quad::intersect`]'s hit (bit for bit), without building the hit.
+    #[inline]
+    pub fn intersect_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<f32> {
+        self.hit_t(ray, tmin, tmax).map(|h| h.0)
     }
 
     /// Axis-aligned bounds of the four corners (padded by the rounding error).
@@ -171,6 +186,37 @@ impl Quad {
     /// Uniform point by area: the map is affine, so uniform `(s, t)` is uniform by area.
     pub fn sample_uniform(&self, u: Vec2) -> SurfacePoint {
         self.at_uv(u)
+    }
+
+    /// Bounds of the `[u0,u1] x [v0,v1]` part: a parallelogram, so those of its four corners
+    /// (exact, padded by the rounding error).
+    pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
+        let r = uv_rect(u0, u1, v0, v1);
+        if is_whole(r) {
+            return self.bounds();
+        }
+        let [u0, u1, v0, v1] = r.map(f64::from);
+        let c = [
+            self.point64(u0, v0),
+            self.point64(u1, v0),
+            self.point64(u1, v1),
+            self.point64(u0, v1),
+        ];
+        let (lo, hi) = c[1..]
+            .iter()
+            .fold((c[0], c[0]), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        padded_bounds(lo, hi, self.scale)
+    }
+
+    /// `(normal, 1.0)`: the front normal is constant.
+    pub fn normal_cone_of_uv_rect(&self, _u0: f32, _u1: f32, _v0: f32, _v1: f32) -> (Vec3, f32) {
+        (self.normal, 1.0)
+    }
+
+    /// Uniform point by area in the `[u0,u1] x [v0,v1]` part: the map is affine, so this is
+    /// `at_uv` of the point of the rectangle at fractions `u`.
+    pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
+        self.at_uv(lerp_rect(uv_rect(u0, u1, v0, v1), u))
     }
 }
 
@@ -345,5 +391,30 @@ mod tests {
         check_dispatch(&Shape::Quad(q.clone()), 300, &|r, a, b| {
             q.intersect(r, a, b)
         });
+    }
+
+    #[test]
+    fn uv_rect_queries() {
+        let mut rng = Rng::new(90, 0);
+        for (i, &(size, offset)) in RECT_SCALES.iter().enumerate() {
+            let q = random_quad(&mut rng, size, offset);
+            check_uv_rects(&Shape::Quad(q), 91 + i as u64);
+        }
+        let q = Quad::new(Vec3::ZERO, Vec3::X * 2.0, Vec3::Y).unwrap();
+        let b = q.bounds_of_uv_rect(0.25, 0.5, 0.5, 1.0);
+        assert!(b.min.abs_diff_eq(Vec3::new(0.5, 0.5, 0.0), 1e-6), "{b:?}");
+        assert!(b.max.abs_diff_eq(Vec3::new(1.0, 1.0, 0.0), 1e-6), "{b:?}");
+        assert_eq!(q.normal_cone_of_uv_rect(0.0, 0.5, 0.0, 0.5), (Vec3::Z, 1.0));
+        let sp = q.sample_uv_rect(0.5, 1.0, 0.0, 0.5, Vec2::new(0.5, 0.5));
+        assert!(sp.point.abs_diff_eq(Vec3::new(1.5, 0.25, 0.0), 1e-6));
+    }
+
+    #[test]
+    fn intersect_t_matches_intersect() {
+        let mut rng = Rng::new(92, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let q = random_quad(&mut rng, size, offset);
+            check_intersect_t(&Shape::Quad(q), 93 + i as u64);
+        }
     }
 }

@@ -84,10 +84,11 @@ impl Sphere {
         Vec2::new(angle_fraction(n.y, n.x), (v as f32).clamp(0.0, 1.0))
     }
 
-    /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
-    /// root.
-    #[inline]
-    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+    /// The hit with `t` in `(tmin, tmax)` after every accept/reject test: its ray parameter and
+    /// the (unprojected) point of the ray relative to the centre; the part
+    /// [`Sphere::intersect`] and [`Sphere::intersect_t`] share.
+    #[inline(always)]
+    fn hit_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, DVec3)> {
         let o = ray.origin.as_dvec3() - self.c64;
         let d = ray.dir.as_dvec3();
         let a = d.length_squared();
@@ -105,9 +106,23 @@ impl Sphere {
             .into_iter()
             .find_map(|t| accept_t(t, tmin, tmax).map(|t32| (t, t32)));
         let (t, t32) = t?;
+        Some((t32, o + d * t))
+    }
+
+    /// Closest intersection with `t` in the open interval `(tmin, tmax)`; from inside, the far
+    /// root.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let (t32, p) = self.hit_t(ray, tmin, tmax)?;
         // Project the hit onto the sphere: c + r normalize(p - c).
-        let n = (o + d * t).normalize();
+        let n = p.normalize();
         Some(self.surface(n, Self::uv_of_dir(n)).into_hit(t32))
+    }
+
+    /// The `t` of [`Sphere::intersect`]'s hit (bit for bit), without building the hit.
+    #[inline]
+    pub fn intersect_t(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<f32> {
+        self.hit_t(ray, tmin, tmax).map(|h| h.0)
     }
 
     /// Axis-aligned bounds `center +- radius` (padded by the rounding error).
@@ -126,9 +141,7 @@ impl Sphere {
         let uv = uv.clamp(Vec2::ZERO, Vec2::ONE);
         let (u, v) = (uv.x as f64, uv.y as f64);
         let (sp, cp) = (TAU * u).sin_cos();
-        let cos_t = 1.0 - 2.0 * v;
-        // sin(theta) from v directly: sqrt(1 - cos^2) would cancel near both poles.
-        let sin_t = 2.0 * (v * (1.0 - v)).max(0.0).sqrt();
+        let (cos_t, sin_t) = Self::polar(v);
         self.surface(DVec3::new(sin_t * cp, sin_t * sp, cos_t), uv)
     }
 
@@ -151,6 +164,81 @@ impl Sphere {
     /// Uniform point by area; the map is equal-area, so this is `at_uv(u)`.
     pub fn sample_uniform(&self, u: Vec2) -> SurfacePoint {
         self.at_uv(u)
+    }
+
+    /// `(cos theta, sin theta)` of the polar angle at `v`, as [`Sphere::at_uv`] computes them.
+    #[inline]
+    fn polar(v: f64) -> (f64, f64) {
+        // sin(theta) from v directly: sqrt(1 - cos^2) would cancel near both poles.
+        (1.0 - 2.0 * v, 2.0 * (v * (1.0 - v)).max(0.0).sqrt())
+    }
+
+    /// Bounds of the `[u0,u1] x [v0,v1]` part: the point is `c + r (sin theta cos phi,
+    /// sin theta sin phi, cos theta)` with `phi` and `theta` ranging independently, so `z`
+    /// spans the `cos theta` of the two `v` ends, and `x` (`y`) is the product of `sin theta`
+    /// (at the `v` ends, or 1 if the equator is inside) with `cos phi` (`sin phi`) over the
+    /// angle range ([`cos_sin_range`]): the extremes are among the products of the ends of both
+    /// ranges. Exact, padded by the rounding error.
+    pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
+        let r = uv_rect(u0, u1, v0, v1);
+        if is_whole(r) {
+            return self.bounds();
+        }
+        let [u0, u1, v0, v1] = r.map(f64::from);
+        let ((c0, s0), (c1, s1)) = (Self::polar(v0), Self::polar(v1));
+        let smin = s0.min(s1);
+        let smax = if v0 <= 0.5 && 0.5 <= v1 {
+            1.0
+        } else {
+            s0.max(s1)
+        };
+        let phi = (TAU * u0, TAU * u1);
+        let range = |(gmin, gmax): (f64, f64)| {
+            let p = [smin * gmin, smin * gmax, smax * gmin, smax * gmax];
+            let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (lo, hi)
+        };
+        let (x0, x1) = range(cos_sin_range(1.0, 0.0, phi.0, phi.1));
+        let (y0, y1) = range(cos_sin_range(0.0, 1.0, phi.0, phi.1));
+        // cos theta decreases with v.
+        let lo = self.c64 + DVec3::new(x0, y0, c1) * self.r64;
+        let hi = self.c64 + DVec3::new(x1, y1, c0) * self.r64;
+        padded_bounds(lo, hi, self.scale)
+    }
+
+    /// The cone of the outward normals (the directions from the centre) of the `[u0,u1] x
+    /// [v0,v1]` part: the best of three axes, each with the exact minimum of `axis . n` over
+    /// the patch.
+    ///
+    /// - The middle direction `m` (polar angle and azimuth halfway along both ranges): along a
+    ///   parallel `m . n` decreases away from `m`'s azimuth, so the minimum lies on the two
+    ///   meridian edges (equal by symmetry), where `m . n = cos theta cos theta_m + sin theta
+    ///   sin theta_m cos w` (`w` half the azimuth range) is a sinusoid in `theta`
+    ///   ([`cos_sin_range`]).
+    /// - `+z` and `-z`: `cos theta` is monotone in `v`, minimal at the ends; these win for
+    ///   bands that go most of the way round.
+    pub fn normal_cone_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> (Vec3, f32) {
+        let [u0, u1, v0, v1] = uv_rect(u0, u1, v0, v1).map(f64::from);
+        let ((c0, s0), (c1, s1)) = (Self::polar(v0), Self::polar(v1));
+        let (th0, th1) = (s0.atan2(c0), s1.atan2(c1));
+        let thm = 0.5 * (th0 + th1);
+        let (phm, w) = (TAU * 0.5 * (u0 + u1), TAU * 0.5 * (u1 - u0));
+        let (sm, cm) = thm.sin_cos();
+        let (sp, cp) = phm.sin_cos();
+        let m = DVec3::new(sm * cp, sm * sp, cm);
+        let m_cos = cos_sin_range(cm, sm * w.cos(), th0, th1).0;
+        // +z: min cos theta = cos theta at v1; -z: min -cos theta = -cos theta at v0.
+        let best = [(m, m_cos), (DVec3::Z, c1), (-DVec3::Z, -c0)]
+            .into_iter()
+            .fold((m, f64::NEG_INFINITY), |b, c| if c.1 > b.1 { c } else { b });
+        widened_cone(best.0, best.1)
+    }
+
+    /// Uniform point by area in the `[u0,u1] x [v0,v1]` part: the map is equal-area, so this
+    /// is `at_uv` of the point of the rectangle at fractions `u`.
+    pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
+        self.at_uv(lerp_rect(uv_rect(u0, u1, v0, v1), u))
     }
 }
 
@@ -338,5 +426,48 @@ mod tests {
         check_dispatch(&Shape::Sphere(s.clone()), 9, &|r, a, b| {
             s.intersect(r, a, b)
         });
+    }
+
+    #[test]
+    fn uv_rect_queries() {
+        for (i, &(size, offset)) in RECT_SCALES.iter().enumerate() {
+            let c = offset + Vec3::new(0.3, -0.2, 0.1) * size;
+            let s = Sphere::new(c, 0.8 * size).unwrap();
+            check_uv_rects(&Shape::Sphere(s), 100 + i as u64);
+        }
+        // The octant x, y, z >= 0 is u in [0, 1/4], v in [0, 1/2]: its box is [c, c + r].
+        let s = Sphere::new(Vec3::new(1.0, 2.0, 3.0), 2.0).unwrap();
+        let b = s.bounds_of_uv_rect(0.0, 0.25, 0.0, 0.5);
+        assert!(b.min.abs_diff_eq(s.center(), 1e-5) && b.max.abs_diff_eq(s.center() + 2.0, 1e-5));
+        // A band around the equator, all the way round: the normals are within 90 degrees of
+        // +-z at best; the cone of the band v in [0.5, 0.75] (from the equator to 60 degrees
+        // south) about -z has cosine 0.
+        let (axis, cos) = s.normal_cone_of_uv_rect(0.0, 1.0, 0.5, 0.75);
+        assert!(
+            axis.abs_diff_eq(-Vec3::Z, 1e-6) && cos.abs() < 2e-6,
+            "{axis} {cos}"
+        );
+        // The top cap v < 1/4 (60 degrees from the pole): the cone about +z of 60 degrees.
+        let (axis, cos) = s.normal_cone_of_uv_rect(0.0, 1.0, 0.0, 0.25);
+        assert!(
+            axis.abs_diff_eq(Vec3::Z, 1e-6) && (cos - 0.5).abs() < 2e-6,
+            "{axis} {cos}"
+        );
+        // A small patch on the equator facing +y: about +y, half-angle ~ half its diagonal.
+        let (axis, cos) = s.normal_cone_of_uv_rect(0.24, 0.26, 0.49, 0.51);
+        let half = (0.02 * std::f32::consts::PI).hypot(0.02);
+        assert!(axis.abs_diff_eq(Vec3::Y, 1e-6), "{axis}");
+        assert!((cos.acos() - half).abs() < 1e-3, "{cos} vs {}", half.cos());
+        // The whole sphere: every direction.
+        assert!(s.normal_cone_of_uv_rect(0.0, 1.0, 0.0, 1.0).1 <= -0.999);
+    }
+
+    #[test]
+    fn intersect_t_matches_intersect() {
+        let mut rng = Rng::new(106, 0);
+        for (i, &(size, offset)) in SCALES.iter().enumerate() {
+            let s = Sphere::new(offset + rand_dir(&mut rng) * size * 0.3, size).unwrap();
+            check_intersect_t(&Shape::Sphere(s), 107 + i as u64);
+        }
     }
 }

@@ -442,3 +442,287 @@ pub fn check_hit_error(shape: &Shape, seed: u64, size: f32, dist: &dyn Fn(Vec3) 
         }
     }
 }
+
+/// `(size, offset)` pairs the (u, v) rectangle queries are checked at: size 1 at the origin,
+/// [`COMMON_SCALES`], and a small shape far from the origin.
+pub const RECT_SCALES: [(f32, Vec3); 5] = [
+    (1.0, Vec3::ZERO),
+    COMMON_SCALES[0],
+    COMMON_SCALES[1],
+    COMMON_SCALES[2],
+    (10.0, Vec3::new(-1e4, 5e3, 2e3)),
+];
+
+/// Rectangles `[u0, u1, v0, v1]` every shape is checked on: the whole domain, slivers in `u`,
+/// in `v` and in both, rectangles touching each side of the domain and a corner, bands all the
+/// way round, and most of a turn.
+pub const RECTS: [[f32; 4]; 14] = [
+    [0.0, 1.0, 0.0, 1.0],
+    [0.3, 0.3001, 0.0, 1.0],
+    [0.0, 1.0, 0.5, 0.50001],
+    [0.7, 0.7001, 0.2, 0.2001],
+    [0.0, 0.2, 0.1, 0.4],
+    [0.85, 1.0, 0.6, 1.0],
+    [0.2, 0.7, 0.0, 0.05],
+    [0.0, 0.1, 0.0, 0.1],
+    [0.1, 0.6, 0.2, 0.8],
+    [0.05, 0.9, 0.3, 0.35],
+    [0.0, 1.0, 0.0, 0.3],
+    [0.0, 1.0, 0.9, 1.0],
+    [0.45, 0.55, 0.45, 0.55],
+    [0.2, 0.45, 0.0, 1.0],
+];
+
+/// Checks the (u, v) rectangle queries on [`RECTS`] and a few random rectangles:
+/// - `bounds_of_uv_rect` contains `at_uv` on a dense grid (edges and corners included) and at
+///   random points of the rectangle, is within a few percent of the sampled extent on every
+///   side (tight), ignores the order of the ends, and is `bounds()` for the whole domain;
+/// - `normal_cone_of_uv_rect` has a unit axis and contains every sampled normal (planar shapes:
+///   exactly their normal, cosine 1), and its half-angle is within a small margin of the
+///   largest sampled angle from the axis (tight for that axis);
+/// - `sample_uv_rect` stays in the rectangle and in its box, is `at_uv` of its `uv`, maps back
+///   through `uv_of` into the rectangle (up to the inversion's conditioning), and is uniform by
+///   area: a chi-square test over a 4x4 sub-grid of the rectangle against `area_of_uv_rect`.
+pub fn check_uv_rects(shape: &Shape, seed: u64) {
+    let mut rng = Rng::new(seed, 5);
+    let kind = shape.kind();
+    let whole = shape.bounds();
+    let size = whole.extent().max_element();
+    let periodic = !matches!(shape, Shape::Quad(_) | Shape::Polygon(_));
+    let res = 64.0 * f32::EPSILON * whole.max_abs() / size;
+    let uv_tol = 2e-5 + res;
+    assert_eq!(shape.bounds_of_uv_rect(0.0, 1.0, 0.0, 1.0), whole, "{kind}");
+    let mut rects = RECTS.to_vec();
+    for _ in 0..4 {
+        let (a, b, c, d) = (
+            rng.next_f32(),
+            rng.next_f32(),
+            rng.next_f32(),
+            rng.next_f32(),
+        );
+        rects.push([a.min(b), a.max(b), c.min(d), c.max(d)]);
+    }
+    for [u0, u1, v0, v1] in rects {
+        let what = format!("{kind} [{u0},{u1}]x[{v0},{v1}] (size {size})");
+        let b = shape.bounds_of_uv_rect(u0, u1, v0, v1);
+        assert!(
+            b.is_valid() && b.min.is_finite() && b.max.is_finite(),
+            "{what}"
+        );
+        assert_eq!(shape.bounds_of_uv_rect(u1, u0, v1, v0), b, "{what}");
+        let (axis, cos) = shape.normal_cone_of_uv_rect(u0, u1, v0, v1);
+        assert!((axis.length() - 1.0).abs() < 1e-6, "{what}: axis {axis}");
+        assert!((-1.0..=1.0).contains(&cos), "{what}: cos {cos}");
+        if shape.is_planar() {
+            assert_eq!(cos, 1.0, "{what}");
+        }
+
+        // Dense grid and random points of the rectangle.
+        let n = 24;
+        let mut uvs = Vec::with_capacity((n + 1) * (n + 1) + 300);
+        for i in 0..=n {
+            for j in 0..=n {
+                let (s, t) = (i as f32 / n as f32, j as f32 / n as f32);
+                let u = if i == n { u1 } else { lerp_in(u0, u1, s) };
+                let v = if j == n { v1 } else { lerp_in(v0, v1, t) };
+                uvs.push(Vec2::new(u, v));
+            }
+        }
+        for _ in 0..300 {
+            uvs.push(lerp_rect([u0, u1, v0, v1], rng.next_vec2()));
+        }
+        let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+        let mut max_angle = 0.0f64;
+        for &uv in &uvs {
+            let sp = shape.at_uv(uv);
+            assert!(
+                b.contains(sp.point),
+                "{what}: at_uv({uv}) = {} outside {b:?}",
+                sp.point
+            );
+            lo = lo.min(sp.point);
+            hi = hi.max(sp.point);
+            if shape.is_planar() {
+                assert_eq!(sp.normal, axis, "{what}");
+            } else {
+                let d = axis.dot(sp.normal);
+                assert!(
+                    d >= cos,
+                    "{what}: normal {} at {uv} outside the cone ({axis}, {cos}): {d}",
+                    sp.normal
+                );
+                max_angle = max_angle.max((d as f64).clamp(-1.0, 1.0).acos());
+            }
+        }
+        let tol = 0.02 * (hi - lo).max_element() + 1e-6 * b.max_abs() + 1e-30;
+        assert!(
+            (b.min - lo).min_element() >= -tol && (hi - b.max).min_element() >= -tol,
+            "{what}: box {b:?} not tight around the samples [{lo}, {hi}] (tolerance {tol})"
+        );
+        if !shape.is_planar() {
+            let half = (cos as f64).acos();
+            assert!(
+                half <= max_angle + 0.01,
+                "{what}: cone half-angle {half} far above the largest sampled {max_angle}"
+            );
+        }
+
+        // Uniform sampling by area.
+        let area = shape.area_of_uv_rect(u0, u1, v0, v1) as f64;
+        assert!(area > 0.0, "{what}: area {area}");
+        let cell = |k: usize, a: f32, b: f32| {
+            if k == 4 {
+                b
+            } else {
+                lerp_in(a, b, k as f32 / 4.0)
+            }
+        };
+        let mut cells = [[0.0f64; 4]; 4];
+        for (i, row) in cells.iter_mut().enumerate() {
+            for (j, c) in row.iter_mut().enumerate() {
+                *c = shape.area_of_uv_rect(
+                    cell(i, u0, u1),
+                    cell(i + 1, u0, u1),
+                    cell(j, v0, v1),
+                    cell(j + 1, v0, v1),
+                ) as f64;
+            }
+        }
+        let sum: f64 = cells.iter().flatten().sum();
+        assert!((sum - area).abs() <= 1e-4 * area, "{what}: {sum} vs {area}");
+        let count = 16_000;
+        let mut counts = [[0u32; 4]; 4];
+        for _ in 0..count {
+            let sp = shape.sample_uv_rect(u0, u1, v0, v1, rng.next_vec2());
+            let uv = sp.uv;
+            assert!(
+                (u0..=u1).contains(&uv.x) && (v0..=v1).contains(&uv.y),
+                "{what}: sample uv {uv} outside"
+            );
+            assert!(b.contains(sp.point), "{what}: sample outside the box");
+            assert_eq!(shape.at_uv(uv), sp, "{what}: sample is not at_uv of its uv");
+            // uv_of inverts within its conditioning: u is ill-conditioned where the map
+            // pinches (sphere poles, disc centre, triangle and cone apexes).
+            let back = shape.uv_of(sp.point);
+            let h = 1e-3;
+            let (ua, ub) = ((uv.x - h).max(0.0), (uv.x + h).min(1.0));
+            let speed = shape
+                .at_uv(Vec2::new(ua, uv.y))
+                .point
+                .distance(shape.at_uv(Vec2::new(ub, uv.y)).point)
+                / ((ub - ua) * size);
+            let tol_u = uv_tol / speed.max(1e-3);
+            let out_u = if back.x < u0 {
+                u0 - back.x
+            } else {
+                (back.x - u1).max(0.0)
+            };
+            let out_u = if periodic {
+                out_u.min(u0 + 1.0 - back.x).min(back.x + 1.0 - u1).max(0.0)
+            } else {
+                out_u
+            };
+            let out_v = (v0 - back.y).max(back.y - v1).max(0.0);
+            assert!(
+                out_u <= tol_u && out_v <= uv_tol,
+                "{what}: uv_of(sample at {uv}) = {back} (tolerances {tol_u}, {uv_tol})"
+            );
+            let f = |x: f32, a: f32, b: f32| {
+                (((x as f64 - a as f64) / (b as f64 - a as f64) * 4.0) as usize).min(3)
+            };
+            counts[f(uv.x, u0, u1)][f(uv.y, v0, v1)] += 1;
+        }
+        let (mut chi2, mut dof) = (0.0f64, 0i32);
+        let (mut rest_e, mut rest_o) = (0.0f64, 0.0f64);
+        for i in 0..4 {
+            for j in 0..4 {
+                let e = count as f64 * cells[i][j] / sum;
+                let o = counts[i][j] as f64;
+                if e >= 5.0 {
+                    chi2 += (o - e) * (o - e) / e;
+                    dof += 1;
+                } else {
+                    rest_e += e;
+                    rest_o += o;
+                }
+            }
+        }
+        if rest_e >= 5.0 {
+            chi2 += (rest_o - rest_e) * (rest_o - rest_e) / rest_e;
+            dof += 1;
+        } else {
+            assert!(
+                rest_o <= 20.0,
+                "{what}: {rest_o} samples in cells of ~zero area"
+            );
+        }
+        dof -= 1;
+        let limit = dof as f64 + 6.0 * (2.0 * dof as f64).sqrt();
+        assert!(
+            chi2 < limit,
+            "{what}: chi-square {chi2} with {dof} dof (limit {limit}), counts {counts:?}"
+        );
+    }
+}
+
+/// Random rays against the shape (aimed at its box, at its rims and from spawned origins on
+/// it, with random intervals): `intersect_t` returns exactly `intersect`'s `t`, bit for bit,
+/// and misses exactly when it misses.
+pub fn check_intersect_t(shape: &Shape, seed: u64) {
+    let mut rng = Rng::new(seed, 6);
+    let kind = shape.kind();
+    let b = shape.bounds();
+    let size = b.extent().max_element();
+    let (mut hits, mut total) = (0, 0);
+    let mut check = |r: &Ray, tmin: f32, tmax: f32| {
+        let full = shape.intersect(r, tmin, tmax).map(|h| h.t.to_bits());
+        let t = shape.intersect_t(r, tmin, tmax).map(f32::to_bits);
+        assert_eq!(t, full, "{kind}: ray {r:?} in ({tmin}, {tmax})");
+        hits += full.is_some() as u32;
+        total += 1;
+    };
+    for i in 0..6000 {
+        let interval = |rng: &mut Rng| {
+            if rng.next_f32() < 0.5 {
+                (0.0, f32::INFINITY)
+            } else {
+                (size * rng.next_f32(), size * 4.0 * rng.next_f32())
+            }
+        };
+        match i % 3 {
+            0 => {
+                // At the box, from around it.
+                let target =
+                    b.min + b.extent() * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+                let o = target + rand_dir(&mut rng) * size * 2.0 * rng.next_f32();
+                let d = (target - o).normalize_or(Vec3::X);
+                let (tmin, tmax) = interval(&mut rng);
+                check(&Ray::new(o, d), tmin, tmax);
+            }
+            1 => {
+                // At the rims (v = 0, v = 1, u = 0), where the boundary tests decide.
+                let w = rng.next_f32();
+                let uv = match rng.next_u32() % 3 {
+                    0 => Vec2::new(w, 0.0),
+                    1 => Vec2::new(w, 1.0),
+                    _ => Vec2::new(0.0, w),
+                };
+                let target = shape.at_uv(uv).point;
+                let o = target + rand_dir(&mut rng) * size * 3.0;
+                let (tmin, tmax) = interval(&mut rng);
+                check(&Ray::new(o, (target - o).normalize()), tmin, tmax);
+            }
+            _ => {
+                // Spawned from the surface, where the near root's sign decides.
+                let sp = shape.sample_uniform(rng.next_vec2());
+                let w = rand_dir(&mut rng);
+                let o = offset_origin(sp.point, sp.error, sp.normal, w);
+                check(&Ray::new(o, w), 0.0, f32::INFINITY);
+            }
+        }
+    }
+    assert!(
+        hits > total / 20,
+        "{kind}: only {hits} hits of {total} rays"
+    );
+}
