@@ -167,8 +167,8 @@ impl Accel {
             .bvh
             .ray_traverse_miss(self.obvhs_ray(ray, tmax), |_, i| {
                 let id = self.bvh.primitive_indices[i] as usize;
-                match self.shapes[id].intersect(ray, 0.0, tmax) {
-                    // Any hit ends the traversal: report a t obvhs accepts.
+                // Only t is needed: any hit ends the traversal, so report a t obvhs accepts.
+                match self.shapes[id].intersect_t(ray, 0.0, tmax) {
                     Some(_) => 0.0,
                     None => f32::INFINITY,
                 }
