@@ -1096,3 +1096,16 @@ fn camera_exposure_is_optional_and_positive() {
     assert_eq!(e.line, line_of(&text, "exposure"));
     assert!(e.message.contains("must be > 0"), "{e}");
 }
+
+#[test]
+fn every_loaded_scene_satisfies_the_scene_invariants() {
+    for entry in std::fs::read_dir(manifest("scenes")).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            Scene::load(&p).unwrap().validate().unwrap();
+        }
+    }
+    let mut s = toml::parse(&format!("{HEAD}{SPHERE}"), &manifest("inline.toml")).unwrap();
+    s.objects[0].material = radcast::scene::MaterialId(7);
+    assert!(s.validate().unwrap_err().contains("material 7"));
+}

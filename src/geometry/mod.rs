@@ -128,6 +128,12 @@ impl SurfacePoint {
 }
 
 /// Why a shape could not be built.
+///
+/// The `&'static str` of `NotFinite`, `NotPositive` and `Degenerate` names what is wrong as
+/// `"<shape> <parameter>[ <detail>]"`, with the shape's scene keyword and the parameter spelled
+/// as its scene-file key (`"cone base_radius"`, `"disc normal length"`): loaders rely on this
+/// to point their error at the line of that key, and fall back to the object's line for
+/// anything else.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GeometryError {
     /// A coordinate or length was NaN or infinite.

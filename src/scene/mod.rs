@@ -178,15 +178,55 @@ pub fn check_image_size(width: u32, height: u32) -> Result<(), String> {
 impl Scene {
     /// Loads a scene file, choosing the loader by extension (`.toml`, `.mgf`).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        match path.extension().and_then(|e| e.to_str()) {
-            Some("mgf") => mgf::load_scene(path),
-            Some("toml") => toml::load(path),
-            _ => Err(SceneError::new(
-                path,
-                0,
-                "unknown scene file type: expected a .toml or .mgf file",
-            )),
+        let scene = match path.extension().and_then(|e| e.to_str()) {
+            Some("mgf") => mgf::load_scene(path)?,
+            Some("toml") => toml::load(path)?,
+            _ => {
+                return Err(SceneError::new(
+                    path,
+                    0,
+                    "unknown scene file type: expected a .toml or .mgf file",
+                ))
+            }
+        };
+        // The loaders report problems at their lines; this is the safety net that keeps
+        // the module invariants true whatever a loader missed.
+        scene
+            .validate()
+            .map_err(|e| SceneError::new(path, 0, format!("invalid scene: {e}")))?;
+        Ok(scene)
+    }
+
+    /// Checks the module invariants: material ids in range, a usable camera, valid
+    /// materials. Shapes are valid by construction.
+    pub fn validate(&self) -> Result<(), String> {
+        for (i, o) in self.objects.iter().enumerate() {
+            if o.material.0 as usize >= self.materials.len() {
+                return Err(format!(
+                    "object {i} refers to material {} of {}",
+                    o.material.0,
+                    self.materials.len()
+                ));
+            }
         }
+        for m in &self.materials {
+            m.validate().map_err(|e| e.to_string())?;
+        }
+        let c = &self.camera;
+        if !(c.eye.is_finite() && c.target.is_finite() && c.up.is_finite()) {
+            return Err("camera eye, target and up must be finite".into());
+        }
+        let forward = c.target - c.eye;
+        if forward.length_squared() == 0.0 || forward.normalize().cross(c.up).length() < 1e-6 {
+            return Err("camera: eye equals target, or up is zero or parallel to the view".into());
+        }
+        if !(c.vfov > 0.0 && c.vfov < 180.0) {
+            return Err(format!("camera vfov {} is outside (0, 180)", c.vfov));
+        }
+        if !(c.exposure.is_finite() && c.exposure > 0.0) {
+            return Err(format!("camera exposure {} must be > 0", c.exposure));
+        }
+        check_image_size(c.width, c.height)
     }
 
     /// The material of an object.
