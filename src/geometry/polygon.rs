@@ -454,7 +454,7 @@ impl Polygon {
     /// the area density `j0 + j1 u + j2 v` is affine, so `v` is drawn from its marginal over
     /// the rectangle (affine in `v`, the density at `u`'s midpoint) with `u.y`, then `u` from
     /// the conditional (affine in `u`) with `u.x`, each by inverting its quadratic CDF
-    /// ([`sample_linear`]). The pdf by area is `1 / area_of_uv_rect`.
+    /// (`sample_linear`). The pdf by area is `1 / area_of_uv_rect`.
     pub fn sample_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32, u: Vec2) -> SurfacePoint {
         let [a0, a1, b0, b1] = uv_rect(u0, u1, v0, v1);
         let [j0, j1, j2] = self.jacobian();

@@ -177,7 +177,7 @@ impl Sphere {
     /// sin theta sin phi, cos theta)` with `phi` and `theta` ranging independently, so `z`
     /// spans the `cos theta` of the two `v` ends, and `x` (`y`) is the product of `sin theta`
     /// (at the `v` ends, or 1 if the equator is inside) with `cos phi` (`sin phi`) over the
-    /// angle range ([`cos_sin_range`]): the extremes are among the products of the ends of both
+    /// angle range (`cos_sin_range`): the extremes are among the products of the ends of both
     /// ranges. Exact, padded by the rounding error.
     pub fn bounds_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> Aabb {
         let r = uv_rect(u0, u1, v0, v1);
@@ -215,7 +215,7 @@ impl Sphere {
     ///   parallel `m . n` decreases away from `m`'s azimuth, so the minimum lies on the two
     ///   meridian edges (equal by symmetry), where `m . n = cos theta cos theta_m + sin theta
     ///   sin theta_m cos w` (`w` half the azimuth range) is a sinusoid in `theta`
-    ///   ([`cos_sin_range`]).
+    ///   (`cos_sin_range`).
     /// - `+z` and `-z`: `cos theta` is monotone in `v`, minimal at the ends; these win for
     ///   bands that go most of the way round.
     pub fn normal_cone_of_uv_rect(&self, u0: f32, u1: f32, v0: f32, v1: f32) -> (Vec3, f32) {
