@@ -73,6 +73,7 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
         .is_some_and(|e| e.eq_ignore_ascii_case("mgf"))
     {
         let (scene, stats) = crate::scene::mgf::load_scene_with_stats(path)?;
+        let scene = scene.checked(path)?;
         for w in &scene.warnings {
             eprintln!("radcast: warning: {w}");
         }

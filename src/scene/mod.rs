@@ -189,12 +189,17 @@ impl Scene {
                 ))
             }
         };
-        // The loaders report problems at their lines; this is the safety net that keeps
-        // the module invariants true whatever a loader missed.
-        scene
-            .validate()
+        scene.checked(path)
+    }
+
+    /// This scene if it passes [`Scene::validate`], else an error naming `path`. The loaders
+    /// report problems at their lines; this is the safety net that keeps the module
+    /// invariants true whatever a loader missed. [`Scene::load`] applies it; code that calls
+    /// a loader directly should too.
+    pub fn checked(self, path: &Path) -> Result<Scene, SceneError> {
+        self.validate()
             .map_err(|e| SceneError::new(path, 0, format!("invalid scene: {e}")))?;
-        Ok(scene)
+        Ok(self)
     }
 
     /// Checks the module invariants: material ids in range, a usable camera, valid
