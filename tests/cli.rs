@@ -108,6 +108,30 @@ fn reference_writes_exr_and_png_and_compare_reads_them() {
     let m = img.mean();
     assert!((m.x - 2.0).abs() < 0.1, "{m}");
 
+    // The PNG is the EXR scaled by the exposure through sRGB: read back, it matches within
+    // 8-bit quantisation (the furnace's 2.0 would clip at exposure 1).
+    let dim = tmp("dim.png");
+    let o = radcast(&[
+        "reference",
+        "scenes/furnace.toml",
+        "--spp",
+        "16",
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "--exposure",
+        "0.25",
+        "-o",
+        dim.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let back = radcast::imaging::read_image(&dim).unwrap();
+    for (e, p) in img.pixels.iter().zip(&back.pixels) {
+        let want = (*e * 0.25).min(radcast::Rgb::ONE);
+        assert!((want - *p).abs().max_element() < 0.01, "{want} vs {p}");
+    }
+
     // Sizes that differ are an error, not a panic.
     let small = tmp("small.exr");
     let o = radcast(&[

@@ -547,3 +547,37 @@ proptest! {
 fn stats_default_is_zero() {
     assert_eq!(MgfStats::default().primitives, 0);
 }
+
+/// Faces that are valid in f64 but degenerate once rounded to f32 (two vertices that become
+/// one far from the origin) are triangulated, not dropped.
+#[test]
+fn faces_degenerate_only_in_f32_still_load() {
+    // A 2 x 2 square at 1e4 with an extra vertex 3e-4 from a corner: in f32 at 1e4 (ulp
+    // about 1e-3) the two round to one point.
+    let text = "\
+v a =\n\tp 10000 10000 10000\n\
+v b =\n\tp 10002 10000 10000\n\
+v c =\n\tp 10002 10002 10000\n\
+v d =\n\tp 10000 10002 10000\n\
+v e =\n\tp 10000 10000.0003 10000\n\
+f a b c d e\n";
+    let i = parse(text).unwrap();
+    let area: f32 = i.objects.iter().map(|o| o.shape.area()).sum();
+    assert!(!i.objects.is_empty(), "{:?}", i.warnings);
+    assert!(
+        (area - 4.0).abs() < 0.01,
+        "area {area}, warnings {:?}",
+        i.warnings
+    );
+}
+
+#[test]
+fn upper_case_extension_loads_everywhere() {
+    let dir = std::env::temp_dir().join(format!("radcast-mgf-ext-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("FACE.MGF");
+    std::fs::copy(fixture("../one-face.mgf"), &p).unwrap();
+    let s = radcast::scene::Scene::load(&p).unwrap();
+    assert_eq!(s.objects.len(), 1);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1105,6 +1105,12 @@ fn every_loaded_scene_satisfies_the_scene_invariants() {
             Scene::load(&p).unwrap().validate().unwrap();
         }
     }
+    // A short but valid up vector passes the loader and validate alike.
+    let text = format!("{HEAD}{SPHERE}").replace("up = [0, 1, 0]", "up = [0, 1e-7, 0]");
+    toml::parse(&text, &manifest("inline.toml"))
+        .unwrap()
+        .validate()
+        .unwrap();
     let mut s = toml::parse(&format!("{HEAD}{SPHERE}"), &manifest("inline.toml")).unwrap();
     s.objects[0].material = radcast::scene::MaterialId(7);
     assert!(s.validate().unwrap_err().contains("material 7"));

@@ -68,10 +68,7 @@ fn image_size(scene: &Scene, width: Option<u32>, height: Option<u32>) -> Result<
 fn info(path: &Path, as_json: bool) -> Result<()> {
     let t0 = Instant::now();
     // An MGF file also reports the counts of the entities it holds.
-    let (scene, mgf_stats) = if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("mgf"))
-    {
+    let (scene, mgf_stats) = if Scene::is_mgf(path) {
         let (scene, stats) = crate::scene::mgf::load_scene_with_stats(path)?;
         let scene = scene.checked(path)?;
         for w in &scene.warnings {

@@ -148,7 +148,7 @@ pub enum GeometryError {
         value: f32,
     },
     /// The surface has zero (or numerically negligible) area.
-    #[error("degenerate {0}: zero area")]
+    #[error("degenerate {0}")]
     Degenerate(&'static str),
     /// A polygon's vertices are not in one plane.
     #[error(

@@ -65,7 +65,7 @@ fn validate(vertices: &[Vec3]) -> Result<Planar, GeometryError> {
     let diam = (hi - lo).length();
     let pos = lo.abs().max(hi.abs()).max_element();
     if diam <= min_length_at(pos) {
-        return Err(GeometryError::Degenerate("polygon"));
+        return Err(GeometryError::Degenerate("polygon (zero area)"));
     }
     for i in 0..n {
         if (p[(i + 1) % n] - p[i]).length() <= 1e-6 * diam {
@@ -80,7 +80,7 @@ fn validate(vertices: &[Vec3]) -> Result<Planar, GeometryError> {
         .sum();
     let len = newell.length();
     if len <= 2e-7 * diam * diam {
-        return Err(GeometryError::Degenerate("polygon"));
+        return Err(GeometryError::Degenerate("polygon (zero area)"));
     }
     let normal = newell / len;
     // Report the vertex farthest from the plane: the one to fix.

@@ -42,7 +42,7 @@ impl Quad {
         // Relative tests: the sine of the angle between the edges, and the edge lengths against
         // the f32 resolution at the quad's position. Both are scale-invariant.
         if lc <= 1e-6 * lu * lv || lu <= min_length_at(pos) || lv <= min_length_at(pos) {
-            return Err(GeometryError::Degenerate("quad"));
+            return Err(GeometryError::Degenerate("quad (zero area)"));
         }
         let n64 = c / lc;
         let inv = 1.0 / (lc * lc);
@@ -318,7 +318,7 @@ mod tests {
             Quad::new(Vec3::ZERO, Vec3::X, nan),
             Err(GeometryError::NotFinite(_))
         ));
-        let deg = Err(GeometryError::Degenerate("quad"));
+        let deg = Err(GeometryError::Degenerate("quad (zero area)"));
         assert_eq!(Quad::new(Vec3::ZERO, Vec3::ZERO, Vec3::Y), deg);
         assert_eq!(Quad::new(Vec3::ZERO, Vec3::X, Vec3::ZERO), deg);
         assert_eq!(Quad::new(Vec3::ZERO, Vec3::X, Vec3::X * -3.0), deg);

@@ -178,7 +178,8 @@ pub fn check_image_size(width: u32, height: u32) -> Result<(), String> {
 impl Scene {
     /// Loads a scene file, choosing the loader by extension (`.toml`, `.mgf`).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let scene = match path.extension().and_then(|e| e.to_str()) {
+        let ext = path.extension().and_then(|e| e.to_str());
+        let scene = match ext.map(str::to_ascii_lowercase).as_deref() {
             Some("mgf") => mgf::load_scene(path)?,
             Some("toml") => toml::load(path)?,
             _ => {
@@ -190,6 +191,14 @@ impl Scene {
             }
         };
         scene.checked(path)
+    }
+
+    /// True when `path` names an MGF file (by extension, in any case), which [`Scene::load`]
+    /// reads with [`mgf::load_scene`].
+    pub fn is_mgf(path: &Path) -> bool {
+        path.extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("mgf"))
     }
 
     /// This scene if it passes [`Scene::validate`], else an error naming `path`. The loaders
@@ -222,7 +231,9 @@ impl Scene {
             return Err("camera eye, target and up must be finite".into());
         }
         let forward = c.target - c.eye;
-        if forward.length_squared() == 0.0 || forward.normalize().cross(c.up).length() < 1e-6 {
+        if forward.length_squared() == 0.0
+            || forward.normalize().cross(c.up.normalize_or_zero()).length() < 1e-6
+        {
             return Err("camera: eye equals target, or up is zero or parallel to the view".into());
         }
         if !(c.vfov > 0.0 && c.vfov < 180.0) {

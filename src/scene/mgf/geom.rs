@@ -179,8 +179,12 @@ pub(super) fn decompose_face(outer: &[DVec3], holes: &[Vec<DVec3>]) -> Result<Fa
                 };
                 return Ok(out);
             }
-            Err(GeometryError::NonConvex(_) | GeometryError::NonPlanar { .. }) => {}
-            Err(e) => return Err(e.to_string()),
+            // Numbers beyond f32 cannot be helped by triangulating.
+            Err(e @ GeometryError::NotFinite(_)) => return Err(e.to_string()),
+            // Non-convex, non-planar, or degenerate only in f32 (e.g. two vertices that
+            // round to one far from the origin): the f64 ear-clipper below still makes
+            // valid triangles of what has area.
+            Err(_) => {}
         }
     }
     // General case: bridge holes, then ear-clip in the best-fit plane. A right-handed basis

@@ -851,7 +851,7 @@ impl Loader {
         match decompose_face(&outer, &holes) {
             Err(reason) => self.skip(data, line, &format!("face: {reason}")),
             Ok(out) => {
-                if out.nonplanarity > NONPLANAR_WARNING {
+                if out.triangulated && out.nonplanarity > NONPLANAR_WARNING {
                     self.warnings.push(
                         "nonplanar",
                         format!("{}:{line}: face is not planar (a vertex is {:.1}% of its size off its plane); triangulated", data.path.display(), out.nonplanarity * 100.0),

@@ -31,7 +31,8 @@
 //!   ([`crate::geometry::Polygon::split_convex`], with its tolerances) become polygons of <= 4
 //!   vertices sharing one plane (a face that is exactly a parallelogram in f32 becomes a
 //!   quad); larger ones are fanned into convex quads and a triangle. Non-convex faces, faces
-//!   with seams and non-planar faces are ear-clipped into triangles in their Newell plane
+//!   with seams, non-planar faces and faces degenerate only at f32 precision (vertices that
+//!   round to one point far from the origin) are ear-clipped into triangles in their Newell plane
 //!   (about the centroid); a warning is added when a vertex is more than 1% of the face size
 //!   off that plane.
 //! - `fh`: holes are bridged into the outer contour, then ear-clipped.

@@ -130,7 +130,7 @@ fn geometry_err(kind: &str, t: &Tbl, e: GeometryError) -> SceneError {
                 None => at_header(&e),
             }
         }
-        GeometryError::Degenerate("quad") => t.err(format!(
+        GeometryError::Degenerate("quad (zero area)") => t.err(format!(
             "{} has zero area: u and v must be non-zero and not parallel (and not negligible \
              next to origin at f32 precision)",
             t.what
