@@ -198,20 +198,26 @@ pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
         let j = ((sp.uv.y * 8.0) as usize).min(7);
         counts[i][j] += 1;
     }
-    // Chi-square over cells expected to hold at least 5 samples; the rest pooled.
+    // 5 sd is far beyond chance yet catches any real bias at 1e5 samples.
+    let observed = counts.iter().flatten().map(|&c| c as f64);
+    let expected = cells.iter().flatten().map(|&c| n as f64 * c / area);
+    assert_chi_square(kind, observed.zip(expected), 5.0);
+}
+
+/// Chi-square goodness of fit of `(observed, expected)` cell counts: cells expected to hold at
+/// least 5 samples are tested one by one, the rest pooled (and, if the pool expects fewer
+/// than 5, it may hold at most 20 samples). Fails above `sigmas` standard deviations
+/// (`sqrt(2 dof)`) beyond the mean `dof`.
+pub(crate) fn assert_chi_square(what: &str, cells: impl Iterator<Item = (f64, f64)>, sigmas: f64) {
     let (mut chi2, mut dof) = (0.0f64, 0i32);
     let (mut rest_e, mut rest_o) = (0.0f64, 0.0f64);
-    for i in 0..8 {
-        for j in 0..8 {
-            let e = n as f64 * cells[i][j] / area;
-            let o = counts[i][j] as f64;
-            if e >= 5.0 {
-                chi2 += (o - e) * (o - e) / e;
-                dof += 1;
-            } else {
-                rest_e += e;
-                rest_o += o;
-            }
+    for (o, e) in cells {
+        if e >= 5.0 {
+            chi2 += (o - e) * (o - e) / e;
+            dof += 1;
+        } else {
+            rest_e += e;
+            rest_o += o;
         }
     }
     if rest_e >= 5.0 {
@@ -220,15 +226,14 @@ pub fn check_common(shape: &Shape, seed: u64, dist: &dyn Fn(Vec3) -> f64) {
     } else {
         assert!(
             rest_o <= 20.0,
-            "{kind}: {rest_o} samples in cells of ~zero area"
+            "{what}: {rest_o} samples in cells of ~zero area"
         );
     }
     dof -= 1;
-    // Mean dof, sd sqrt(2 dof): 5 sd is far beyond chance yet catches any real bias at 1e5.
-    let limit = dof as f64 + 5.0 * (2.0 * dof as f64).sqrt();
+    let limit = dof as f64 + sigmas * (2.0 * dof as f64).sqrt();
     assert!(
         chi2 < limit,
-        "{kind}: chi-square {chi2} with {dof} dof (limit {limit})"
+        "{what}: chi-square {chi2} with {dof} dof (limit {limit})"
     );
 }
 
@@ -632,36 +637,9 @@ pub fn check_uv_rects(shape: &Shape, seed: u64) {
             };
             counts[f(uv.x, u0, u1)][f(uv.y, v0, v1)] += 1;
         }
-        let (mut chi2, mut dof) = (0.0f64, 0i32);
-        let (mut rest_e, mut rest_o) = (0.0f64, 0.0f64);
-        for i in 0..4 {
-            for j in 0..4 {
-                let e = count as f64 * cells[i][j] / sum;
-                let o = counts[i][j] as f64;
-                if e >= 5.0 {
-                    chi2 += (o - e) * (o - e) / e;
-                    dof += 1;
-                } else {
-                    rest_e += e;
-                    rest_o += o;
-                }
-            }
-        }
-        if rest_e >= 5.0 {
-            chi2 += (rest_o - rest_e) * (rest_o - rest_e) / rest_e;
-            dof += 1;
-        } else {
-            assert!(
-                rest_o <= 20.0,
-                "{what}: {rest_o} samples in cells of ~zero area"
-            );
-        }
-        dof -= 1;
-        let limit = dof as f64 + 6.0 * (2.0 * dof as f64).sqrt();
-        assert!(
-            chi2 < limit,
-            "{what}: chi-square {chi2} with {dof} dof (limit {limit}), counts {counts:?}"
-        );
+        let observed = counts.iter().flatten().map(|&c| c as f64);
+        let expected = cells.iter().flatten().map(|&c| count as f64 * c / sum);
+        assert_chi_square(&format!("{what} {counts:?}"), observed.zip(expected), 6.0);
     }
 }
 
