@@ -64,31 +64,33 @@ fn a_bad_scene_fails_with_file_and_line() {
     assert!(text(&out.stderr).contains("no/such/scene.toml"));
 }
 
+/// Renders the furnace at 8x8, 16 spp (seed 0) to `out` with `extra` arguments; must succeed.
+fn furnace_8x8(out: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "reference",
+        "scenes/furnace.toml",
+        "--spp",
+        "16",
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = radcast(&args);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(out.exists());
+}
+
 #[test]
 fn reference_writes_exr_and_png_and_compare_reads_them() {
     let exr = tmp("furnace.exr");
     let png = tmp("furnace.png");
     let stats = tmp("stats.json");
-    for (out, extra) in [
-        (&exr, vec!["--stats", stats.to_str().unwrap()]),
-        (&png, vec![]),
-    ] {
-        let mut args = vec![
-            "reference",
-            "scenes/furnace.toml",
-            "--spp",
-            "16",
-            "--width",
-            "8",
-            "--height",
-            "8",
-        ];
-        args.extend(["-o", out.to_str().unwrap()]);
-        args.extend(extra);
-        let o = radcast(&args);
-        assert!(o.status.success(), "{}", text(&o.stderr));
-        assert!(out.exists());
-    }
+    furnace_8x8(&exr, &["--stats", stats.to_str().unwrap()]);
+    furnace_8x8(&png, &[]);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(v["stats"]["paths"], 8 * 8 * 16);
@@ -111,21 +113,7 @@ fn reference_writes_exr_and_png_and_compare_reads_them() {
     // The PNG is the EXR scaled by the exposure through sRGB: read back, it matches within
     // 8-bit quantisation (the furnace's 2.0 would clip at exposure 1).
     let dim = tmp("dim.png");
-    let o = radcast(&[
-        "reference",
-        "scenes/furnace.toml",
-        "--spp",
-        "16",
-        "--width",
-        "8",
-        "--height",
-        "8",
-        "--exposure",
-        "0.25",
-        "-o",
-        dim.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    furnace_8x8(&dim, &["--exposure", "0.25"]);
     let back = radcast::imaging::read_image(&dim).unwrap();
     for (e, p) in img.pixels.iter().zip(&back.pixels) {
         let want = (*e * 0.25).min(radcast::Rgb::ONE);

@@ -475,6 +475,20 @@ mod tests {
     use super::super::testutil::*;
     use super::*;
 
+    /// A strong trapezoid (area density ratio ~10 across it) and a quad with a straight angle
+    /// at vertex 1 (zero density at that corner), both tilted out of a coordinate plane.
+    fn awkward_quads() -> [Polygon; 2] {
+        let tilt = |v: Vec3| Vec3::new(v.x, 0.6 * v.y, 0.8 * v.y + 0.1);
+        let trap = [
+            Vec3::ZERO,
+            Vec3::X * 2.0,
+            Vec3::new(1.1, 1.0, 0.0),
+            Vec3::new(0.9, 1.0, 0.0),
+        ];
+        let flat = [Vec3::ZERO, Vec3::X, Vec3::X * 2.0, Vec3::new(0.5, 1.0, 0.0)];
+        [trap, flat].map(|q| Polygon::new(&q.map(tilt)).unwrap())
+    }
+
     fn poly_dist(p: &Polygon) -> impl Fn(Vec3) -> f64 + '_ {
         move |x| plane_distance(x, p.vertices()[0], p.normal())
     }
@@ -704,20 +718,9 @@ mod tests {
         }
         let s = Polygon::new(&square()).unwrap();
         check_common(&Shape::Polygon(s.clone()), 34, &poly_dist(&s));
-        // A strong trapezoid (density ratio ~10 across it) and a quad with a straight angle
-        // at vertex 1 (zero density at that corner), both tilted.
-        let tilt = |v: Vec3| Vec3::new(v.x, 0.6 * v.y, 0.8 * v.y + 0.1);
-        let trap = [
-            Vec3::ZERO,
-            Vec3::X * 2.0,
-            Vec3::new(1.1, 1.0, 0.0),
-            Vec3::new(0.9, 1.0, 0.0),
-        ];
-        let p = Polygon::new(&trap.map(tilt)).unwrap();
-        check_common(&Shape::Polygon(p.clone()), 35, &poly_dist(&p));
-        let flat = [Vec3::ZERO, Vec3::X, Vec3::X * 2.0, Vec3::new(0.5, 1.0, 0.0)];
-        let p = Polygon::new(&flat.map(tilt)).unwrap();
-        check_common(&Shape::Polygon(p.clone()), 36, &poly_dist(&p));
+        for (p, seed) in awkward_quads().into_iter().zip(35..) {
+            check_common(&Shape::Polygon(p.clone()), seed, &poly_dist(&p));
+        }
     }
 
     #[test]
@@ -857,19 +860,9 @@ mod tests {
             let t = Polygon::new(&random_convex(&mut rng, 3, size, offset)).unwrap();
             check_uv_rects(&Shape::Polygon(t), 162 + 2 * i as u64);
         }
-        // The strong trapezoid and the quad with a zero density corner of common_properties.
-        let tilt = |v: Vec3| Vec3::new(v.x, 0.6 * v.y, 0.8 * v.y + 0.1);
-        let trap = [
-            Vec3::ZERO,
-            Vec3::X * 2.0,
-            Vec3::new(1.1, 1.0, 0.0),
-            Vec3::new(0.9, 1.0, 0.0),
-        ];
-        let p = Polygon::new(&trap.map(tilt)).unwrap();
-        check_uv_rects(&Shape::Polygon(p), 175);
-        let flat = [Vec3::ZERO, Vec3::X, Vec3::X * 2.0, Vec3::new(0.5, 1.0, 0.0)];
-        let p = Polygon::new(&flat.map(tilt)).unwrap();
-        check_uv_rects(&Shape::Polygon(p), 176);
+        for (p, seed) in awkward_quads().into_iter().zip(175..) {
+            check_uv_rects(&Shape::Polygon(p), seed);
+        }
         // The trapezoid (0,0) (4,0) (3,2) (1,2): the half v < 1/2 has area 3.5 and is sampled
         // with its area density, 8 - 4 v in v: the median of v solves 8 v - 2 v^2 = 1.75.
         let v = [
