@@ -24,6 +24,9 @@ use crate::geometry::{Aabb, Shape};
 use crate::scene::{ObjectId, Scene};
 use glam::{Vec2, Vec3};
 
+/// Segments of the polylines that measure an element's extent along u and v.
+const MID_LINE_SEGMENTS: u32 = 4;
+
 /// Index of a node in the hierarchy's arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct NodeId(pub u32);
@@ -381,9 +384,19 @@ impl Hierarchy {
     pub fn split_for(shape: &Shape, rect: [f32; 4]) -> Split {
         let [u0, u1, v0, v1] = rect;
         let (um, vm) = (0.5 * (u0 + u1), 0.5 * (v0 + v1));
+        // Lengths along the mid-lines, as polylines: a chord would call a sphere's full turn
+        // in u (its ends meet) zero long, and split it into thin rings forever.
         let p = |u: f32, v: f32| shape.at_uv(Vec2::new(u, v)).point;
-        let lu = (p(u1, vm) - p(u0, vm)).length();
-        let lv = (p(um, v1) - p(um, v0)).length();
+        let length = |f: &dyn Fn(f32) -> Vec3| {
+            (0..MID_LINE_SEGMENTS)
+                .map(|i| {
+                    let t = |k: u32| k as f32 / MID_LINE_SEGMENTS as f32;
+                    (f(t(i + 1)) - f(t(i))).length()
+                })
+                .sum::<f32>()
+        };
+        let lu = length(&|t| p(u0 + (u1 - u0) * t, vm));
+        let lv = length(&|t| p(um, v0 + (v1 - v0) * t));
         if lu > 2.0 * lv {
             Split::U
         } else if lv > 2.0 * lu {
@@ -644,6 +657,34 @@ mod tests {
             assert_eq!(object, ObjectId(o));
             assert!(rect[0] <= uv.x && uv.x <= rect[1] && rect[2] <= uv.y && uv.y <= rect[3]);
         }
+    }
+
+    #[test]
+    fn a_full_turn_in_u_is_measured_round_the_surface() {
+        // A chord from u = 0 to u = 1 is zero on a closed turn: the split then went v-only
+        // forever, leaving full-turn rings that average a sphere's lit and dark sides.
+        let sphere = Shape::Sphere(crate::geometry::Sphere::new(Vec3::ZERO, 1.0).unwrap());
+        let mut rect = [0.0, 1.0, 0.0, 1.0];
+        let mut splits = Vec::new();
+        for _ in 0..6 {
+            let split = Hierarchy::split_for(&sphere, rect);
+            splits.push(split);
+            // Follow the child next to the equator, where the (u, v) map is nearly isometric.
+            rect = Hierarchy::child_rects(rect, split)
+                .into_iter()
+                .find(|r| r[0] <= 0.1 && 0.1 < r[1] && r[2] <= 0.49 && 0.49 < r[3])
+                .unwrap();
+        }
+        assert!(
+            splits.iter().any(|s| matches!(s, Split::U | Split::Both)),
+            "{splits:?}"
+        );
+        let [u0, u1, v0, v1] = rect;
+        let (lu, lv) = (
+            (u1 - u0) * 2.0 * std::f32::consts::PI,
+            (v1 - v0) * std::f32::consts::PI,
+        );
+        assert!(lu < 8.0 * lv, "elements stay near square: {rect:?}");
     }
 
     #[test]
