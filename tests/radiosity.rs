@@ -24,6 +24,7 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
         tolerance: 1e-6,
         max_iterations: 400,
         multigrid_levels: 2,
+        misfit: 0.01,
         seed: 7,
     }
 }
@@ -185,19 +186,22 @@ fn furnace_box_of_quads() {
     }
 }
 
-/// The target for a cluttered furnace, at fine settings (256 visibility rays a
-/// link). Not met yet: with 27 spheres and 8 two-sided quads a few radii apart, the worst
-/// leaf is 1.5% off at rho 0.5 (energy balanced to 1e-4) and 2.3% at rho 0.9 (energy
-/// 0.13%), the spheres' polar caps the worst. Kept as the measure of that gap:
-/// `cargo test --release -- --ignored` runs it (about a minute).
+/// The target for a cluttered furnace (27 spheres and 8 two-sided quads a few radii
+/// apart, so that clusters, shafts and visibility all take part): every leaf within 0.5% of
+/// E/(1 - rho), energy within 0.1%, at fine settings. What remains at these settings is
+/// visibility noise (4,096 rays a link; at 2,048 the worst leaf is 0.6-0.7% off). About two
+/// and a half minutes in a release build, too long for the suite that CI runs, so it is
+/// opt-in: `cargo test --release -- --ignored`. The test below holds the same scene at
+/// cheaper settings in every run.
 #[test]
-#[ignore = "known gap: cluttered furnace leaves within ~1.5% (rho 0.5), target 0.5%"]
+#[ignore = "2.5 min in release: run with `cargo test --release -- --ignored`"]
 fn furnace_box_with_clutter_meets_the_target() {
     for rho in [0.5, 0.9] {
         let scene = fixtures::furnace_box(1.0, rho, true);
         let params = SolverParams {
-            visibility_rays: 256,
-            ..fine(2e-4, 2e-4)
+            visibility_rays: 4096,
+            misfit: 0.003,
+            ..fine(5e-4, 5e-4)
         };
         let (worst, energy, _) = furnace(&scene, rho, params);
         assert!(worst <= 0.005, "worst leaf error {worst:.2e} (rho {rho})");
@@ -208,16 +212,24 @@ fn furnace_box_with_clutter_meets_the_target() {
 #[test]
 fn furnace_box_with_clutter_exercises_clusters_and_visibility() {
     let scene = fixtures::furnace_box(1.0, 0.5, true);
-    let (worst, energy, st) = furnace(&scene, 0.5, fine(1e-3, 1e-3));
+    // Coarse: links between clusters survive (at fine settings every cluster end among
+    // this clutter is partly blocked, and such links are split down to surfaces).
+    let (_, _, st) = furnace(&scene, 0.5, fine(4e-3, 4e-3));
     assert!(st.links.cluster_surface > 0, "{:?}", st.links);
+    let params = SolverParams {
+        visibility_rays: 64,
+        ..fine(1e-3, 1e-3)
+    };
+    let (worst, energy, st) = furnace(&scene, 0.5, params);
     assert!(st.visibility_rays > 0);
     assert!(st.links.partially_visible > 0 && st.links.fully_visible > 0);
-    // What the solver achieves today with 16 rays a link: 5% (visibility noise) and 0.16%
+    // What the solver achieves today with 64 rays a link: 2.6% (visibility noise) and 2e-4
     // (the ignored test above holds the target). Biased visibility (a kernel-weighted ratio
     // at one ray per point, or clipped estimates) made the small objects 10-15% dark or the
-    // furnace 2% bright: these bounds catch that coming back.
-    assert!(worst < 0.08, "worst leaf error {worst:.2e}");
-    assert!(energy < 0.005, "energy imbalance {energy:.2e}");
+    // furnace 2% bright, and full-turn rings on the spheres with no edge check left their
+    // poles 3-5% dark: these bounds catch that coming back.
+    assert!(worst < 0.04, "worst leaf error {worst:.2e}");
+    assert!(energy < 0.002, "energy imbalance {energy:.2e}");
 }
 
 #[test]

@@ -10,7 +10,9 @@
 //! Beyond the textbook (each measured on the furnace box, see ARCHITECTURE.md): irradiance is
 //! pushed as a linear function over each element (`Linear`); clusters receive and emit
 //! by direction, not isotropically (`Directional`, the exitance slope `b1`); cluster links
-//! are refined while too close for Sillion's approximations; visibility is resolved per
+//! are refined while too close for Sillion's approximations, and partly blocked ones down to
+//! the misfit threshold; links whose linear push would misplace light (misfit, including at
+//! a curved receiver's edges) split their receiver; visibility is resolved per
 //! receiver point and side (see [`transfer::form_factor`]); a leaf's coverage above
 //! `1 + COVERAGE_SLACK` is scaled back to 1.
 //!
@@ -55,6 +57,12 @@ pub struct SolverParams {
     pub max_iterations: u32,
     /// Multigridding: solve first at `eps * 4^levels`, dividing by 4 per level.
     pub multigrid_levels: u32,
+    /// Threshold of the criteria beyond BFA, as a fraction of the BFA threshold: a link is
+    /// split where a linear push would misplace more light than this, or where a cluster end
+    /// of a partly blocked link carries more. Stricter than BFA because misplaced light adds
+    /// up over the many links of a receiver's ancestors, all just under the threshold, near
+    /// the same edges.
+    pub misfit: f32,
     /// Seed of the visibility rays.
     pub seed: u64,
 }
@@ -92,6 +100,7 @@ impl Quality {
             tolerance: 1e-3,
             max_iterations: 100,
             multigrid_levels: 2,
+            misfit: MISFIT_FACTOR,
             seed: 1,
         }
     }
@@ -311,8 +320,7 @@ fn dot3(v: &[Rgb; 3], d: Vec3) -> Rgb {
     v[0] * d.x + v[1] * d.y + v[2] * d.z
 }
 
-/// The misfit criterion is this much stricter than BFA: misplaced light adds up over the many
-/// links of a receiver's ancestors, all just under the threshold, near the same edges.
+/// The presets' misfit threshold (see [`SolverParams::misfit`]).
 const MISFIT_FACTOR: f32 = 0.01;
 
 /// What refinement decided for a link.
@@ -615,9 +623,24 @@ impl<'a> Solver<'a> {
             };
         }
         let bs = self.source_radiosity(l);
+        // A cluster end's model (isotropic plus a first-order direction) knows nothing of
+        // what is hidden inside the cluster: across a partly blocked link only some of its
+        // surfaces see the other end (in a furnace, a sphere's pole seeing past its
+        // neighbours got 60% of its light). Such links are split at the cluster end down to
+        // the misfit threshold.
+        if (rn.is_cluster() || sn.is_cluster())
+            && !l.blockers.is_empty()
+            && bs * l.fa > self.params.misfit * eps_abs
+        {
+            return if rn.is_cluster() {
+                Decision::SplitRecv
+            } else {
+                Decision::SplitSrc
+            };
+        }
         if bs * l.fa <= eps_abs {
             // A small transfer, but one a linear push would misplace: split the receiver.
-            if bs * l.misfit_a > MISFIT_FACTOR * eps_abs && splittable(l.recv) {
+            if bs * l.misfit_a > self.params.misfit * eps_abs && splittable(l.recv) {
                 return Decision::SplitRecv;
             }
             return Decision::Keep;

@@ -237,8 +237,9 @@ pub struct FormFactor {
     /// (u, v) rectangle, per unit of the rectangle's normalised coordinates (each running
     /// over `[-1/2, 1/2]`). Zero for a cluster receiver, whose irradiance is isotropic.
     pub grad: [f32; 2],
-    /// Largest distance of a point form factor from the fitted linear function: what a
-    /// linear push would misplace. Zero for a cluster receiver.
+    /// Largest distance of a point form factor from the fitted linear function, at the
+    /// quadrature points and, on a curved receiver, at its edges: what a linear push would
+    /// misplace. Zero for a cluster receiver.
     pub misfit: f32,
     /// Kernel-weighted mean of the unit directions from receiver points to source points
     /// (length at most 1): the first moment cluster ends need (see the solver).
@@ -362,35 +363,19 @@ pub fn form_factor(
         },
         _ => None,
     };
-    // Each receiver point's own 2x2 form factor and direction sum, before visibility.
-    let mut locals: Vec<([[f64; 2]; 2], glam::DVec3)> = Vec::with_capacity(rpts.len());
-    // The hidden part must be measured with the kernel `f` was: plain for the exact form
-    // factors, point-to-disc (regularised by a quadrature point's measure) for quadrature.
-    let mut reg = 0.0f64;
-    if let Some((c, radius)) = whole_sphere.filter(|&(c, r)| {
+    // How one receiver point sees the source, before visibility: the exact point-to-sphere
+    // or point-to-polygon form factor where it applies, else the point-to-disc quadrature.
+    let sphere = whole_sphere.filter(|&(c, r)| {
         // Exact only when every receiver point sees the whole sphere above its horizon.
         rpts.iter().all(|p| {
             let d = c - p.p;
             p.n == Vec3::ZERO || p.n.dot(d).abs() > r * 1.0001
         }) && rpts.iter().all(|p| (c - p.p).length() > r * 1.0001)
-    }) {
-        // A sphere seen whole: from a surface point, F = cos(theta) (r/d)^2; from a cluster
-        // point (factor 1/4 in place of the cosine), F = (1/4) solid angle / pi.
-        let r2 = (radius as f64).powi(2);
-        for p in rpts.iter() {
-            let d = (c - p.p).as_dvec3();
-            let dist2 = d.length_squared();
-            let (f, side) = if p.n == Vec3::ZERO {
-                let omega = 2.0 * std::f64::consts::PI * (1.0 - (1.0 - r2 / dist2).max(0.0).sqrt());
-                (0.25 * omega / std::f64::consts::PI, 0)
-            } else {
-                let cos = p.n.as_dvec3().dot(d) / dist2.sqrt();
-                (cos.abs() * r2 / dist2, (cos < 0.0) as usize)
-            };
-            let f = if pr.sides[side] { f } else { 0.0 };
-            let mut local = [[0.0; 2]; 2];
-            local[side][0] = f;
-            locals.push((local, (d / dist2.sqrt()) * f));
+    });
+    let kernel = if let Some((c, radius)) = sphere {
+        Kernel::Sphere {
+            c,
+            r2: (radius as f64).powi(2),
         }
     } else if let Some(verts) = analytic {
         let n_s = match sn.kind {
@@ -403,54 +388,23 @@ pub fn form_factor(
             Kind::Cluster => Vec3::ZERO,
         };
         let centre = (verts[0] + verts[1] + verts[2] + verts[3]) * 0.25;
-        for r in rpts.iter() {
-            let s_side = if n_s.dot(r.p - centre) >= 0.0 { 0 } else { 1 };
-            let mut local = [[0.0; 2]; 2];
-            if ps.sides[s_side] {
-                let f = formfactor::point_polygon(r.p, r.n, &verts);
-                for (side, &fs) in f.iter().enumerate() {
-                    if pr.sides[side] {
-                        local[side][s_side] = fs as f64;
-                    }
-                }
-            }
-            // Neither end is a cluster here: a rough direction, to the source's centre.
-            let total: f64 = local.iter().flatten().sum();
-            locals.push((local, (centre - r.p).normalize_or_zero().as_dvec3() * total));
-        }
+        Kernel::Polygon { verts, n_s, centre }
     } else {
         end_points(scene, sn, ks, spts);
-        reg = spts.first().map_or(0.0, |p| p.w as f64);
-        for (i, r) in rpts.iter().enumerate() {
-            let mut local = [[0.0; 2]; 2];
-            let mut dsum = glam::DVec3::ZERO;
-            for (j, s) in spts.iter().enumerate() {
-                if recv == src && i == j {
-                    continue;
-                }
-                let d = s.p - r.p;
-                let d2 = d.length_squared();
-                if d2.is_nan() || d2 <= 0.0 {
-                    continue;
-                }
-                let dir = d / d2.sqrt();
-                let (cr, rs) = cos_factor(r, dir, pr.sides);
-                let (cs, ss) = cos_factor(s, -dir, ps.sides);
-                let k = (cr * cs * s.w / (PI * d2 + s.w)) as f64;
-                local[rs][ss] += k;
-                dsum += dir.as_dvec3() * k;
-            }
-            // A point sees at most its hemisphere per side: the point-to-disc sum can
-            // exceed that for touching or interpenetrating ends.
-            for row in local.iter_mut() {
-                let t: f64 = row.iter().sum();
-                if t > 1.0 {
-                    row.iter_mut().for_each(|x| *x /= t);
-                }
-            }
-            locals.push((local, dsum));
-        }
-    }
+        Kernel::Quadrature
+    };
+    // The hidden part must be measured with the kernel `f` was: plain for the exact form
+    // factors, point-to-disc (regularised by a quadrature point's measure) for quadrature.
+    let reg = match kernel {
+        Kernel::Quadrature => spts.first().map_or(0.0, |p| p.w as f64),
+        _ => 0.0,
+    };
+    let skip_self = recv == src;
+    let locals: Vec<([[f64; 2]; 2], glam::DVec3)> = rpts
+        .iter()
+        .enumerate()
+        .map(|(i, r)| kernel.eval(r, [pr, ps], spts, skip_self.then_some(i)))
+        .collect();
     let mut unoccluded = 0.0f64;
     let mut rays_cast = 0u32;
     let points = rpts.len();
@@ -513,7 +467,36 @@ pub fn form_factor(
         totals.push(seen);
     }
     let (grad, misfit) = match rn.kind {
-        Kind::Element { rect, .. } => slope(rpts, &totals, rect),
+        Kind::Element { rect, object } => {
+            let fit = slope(rpts, &totals, rect);
+            let mut misfit = fit.misfit;
+            let curved = !scene.objects[object.0 as usize].shape.is_planar();
+            if curved && !skip_self {
+                // The fit is pushed all the way to the receiver's edges, where no quadrature
+                // point looks. On a curved receiver the normal turns across the element, and
+                // the point form factor bends most near its edges (a sphere's pole and
+                // terminator): a furnace's spheres got their poles 3% dark from links at
+                // coarse receivers that the interior residual called a good fit. Compare
+                // the fit with the kernel at the edge midpoints and corners (visibility from
+                // the nearest quadrature point). Planar receivers skip this: their form
+                // factors are smooth but near touching edges, which get twice the points,
+                // and the check doubled the Cornell box's form-factor time.
+                for (x, y) in EDGE_POINTS {
+                    let e = point_at(
+                        scene,
+                        rn,
+                        Vec3::new(x + 0.5, y + 0.5, 0.0).min(Vec3::splat(1.0 - f32::EPSILON)),
+                    );
+                    let (local, _) = kernel.eval(&e, [pr, ps], spts, None);
+                    let near = nearest_point(rpts, e.uv);
+                    let v = v_point[near];
+                    let seen =
+                        (local[0][0] + local[0][1]) * v[0] + (local[1][0] + local[1][1]) * v[1];
+                    misfit = misfit.max((seen - fit.at(x as f64, y as f64)).abs());
+                }
+            }
+            (fit.grad, misfit as f32)
+        }
         Kind::Cluster => ([0.0; 2], 0.0),
     };
     FormFactor {
@@ -534,11 +517,52 @@ pub fn form_factor(
     }
 }
 
+/// A weighted least-squares linear fit over a receiver's normalised (u, v).
+struct Fit {
+    /// Slopes per normalised coordinate.
+    grad: [f32; 2],
+    /// Weighted centroid of the points and mean of the values.
+    centre: (f64, f64, f64),
+    /// Largest residual at the points.
+    misfit: f64,
+}
+
+impl Fit {
+    /// The fitted function at normalised coordinates `(x, y)`.
+    fn at(&self, x: f64, y: f64) -> f64 {
+        let (mx, my, mf) = self.centre;
+        mf + self.grad[0] as f64 * (x - mx) + self.grad[1] as f64 * (y - my)
+    }
+}
+
+/// Normalised positions of a receiver's edge midpoints and corners.
+const EDGE_POINTS: [(f32, f32); 8] = [
+    (-0.5, -0.5),
+    (0.0, -0.5),
+    (0.5, -0.5),
+    (-0.5, 0.0),
+    (0.5, 0.0),
+    (-0.5, 0.5),
+    (0.0, 0.5),
+    (0.5, 0.5),
+];
+
+/// The quadrature point nearest in (u, v) to `uv`.
+fn nearest_point(pts: &[EndPoint], uv: Vec2) -> usize {
+    let mut best = (f32::INFINITY, 0);
+    for (i, p) in pts.iter().enumerate() {
+        let d = p.uv.distance_squared(uv);
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best.1
+}
+
 /// Weighted least-squares slope of `f` over the points' (u, v) in `rect`, per normalised
 /// coordinate (the rectangle mapped to `[-1/2, 1/2]^2`). The two slopes are fitted
 /// separately about the weighted centroid, exact for the symmetric grids of [`end_points`].
-/// Also returns the largest residual of the fit.
-fn slope(pts: &[EndPoint], f: &[f64], rect: [f32; 4]) -> ([f32; 2], f32) {
+fn slope(pts: &[EndPoint], f: &[f64], rect: [f32; 4]) -> Fit {
     let [u0, u1, v0, v1] = rect.map(f64::from);
     let (du, dv) = ((u1 - u0).max(1e-30), (v1 - v0).max(1e-30));
     let xy: Vec<(f64, f64, f64)> = pts
@@ -553,7 +577,11 @@ fn slope(pts: &[EndPoint], f: &[f64], rect: [f32; 4]) -> ([f32; 2], f32) {
         .collect();
     let w: f64 = xy.iter().map(|t| t.2).sum();
     if w <= 0.0 {
-        return ([0.0; 2], 0.0);
+        return Fit {
+            grad: [0.0; 2],
+            centre: (0.0, 0.0, 0.0),
+            misfit: 0.0,
+        };
     }
     let mx = xy.iter().map(|t| t.0 * t.2).sum::<f64>() / w;
     let my = xy.iter().map(|t| t.1 * t.2).sum::<f64>() / w;
@@ -573,7 +601,101 @@ fn slope(pts: &[EndPoint], f: &[f64], rect: [f32; 4]) -> ([f32; 2], f32) {
         .zip(f)
         .map(|(t, &v)| (v - (mf + gu * (t.0 - mx) + gv * (t.1 - my))).abs())
         .fold(0.0f64, f64::max);
-    ([gu as f32, gv as f32], misfit as f32)
+    Fit {
+        grad: [gu as f32, gv as f32],
+        centre: (mx, my, mf),
+        misfit,
+    }
+}
+
+/// How a receiver point sees a link's source, before visibility.
+enum Kernel {
+    /// A whole sphere above the horizon of every receiver point: exact.
+    Sphere { c: Vec3, r2: f64 },
+    /// A polygonal source seen from a surface point: exact, with clipping.
+    Polygon {
+        verts: [Vec3; 4],
+        n_s: Vec3,
+        centre: Vec3,
+    },
+    /// Anything else: the point-to-disc kernel summed over the source's quadrature points.
+    Quadrature,
+}
+
+impl Kernel {
+    /// The point's 2x2 form factor (`[receiver side][source side]`, sides not in the
+    /// policies zero) and the kernel-weighted sum of unit directions to the source.
+    /// `skip`: the index of a coincident source point (a self-link), skipped.
+    fn eval(
+        &self,
+        r: &EndPoint,
+        [pr, ps]: [EndPolicy; 2],
+        spts: &[EndPoint],
+        skip: Option<usize>,
+    ) -> ([[f64; 2]; 2], glam::DVec3) {
+        let mut local = [[0.0; 2]; 2];
+        match *self {
+            Kernel::Sphere { c, r2 } => {
+                // From a surface point, F = cos(theta) (r/d)^2; from a cluster point (factor
+                // 1/4 in place of the cosine), F = (1/4) solid angle / pi.
+                let d = (c - r.p).as_dvec3();
+                let dist2 = d.length_squared();
+                let (f, side) = if r.n == Vec3::ZERO {
+                    let omega =
+                        2.0 * std::f64::consts::PI * (1.0 - (1.0 - r2 / dist2).max(0.0).sqrt());
+                    (0.25 * omega / std::f64::consts::PI, 0)
+                } else {
+                    let cos = r.n.as_dvec3().dot(d) / dist2.sqrt();
+                    (cos.abs() * r2 / dist2, (cos < 0.0) as usize)
+                };
+                let f = if pr.sides[side] { f } else { 0.0 };
+                local[side][0] = f;
+                (local, (d / dist2.sqrt()) * f)
+            }
+            Kernel::Polygon { verts, n_s, centre } => {
+                let s_side = if n_s.dot(r.p - centre) >= 0.0 { 0 } else { 1 };
+                if ps.sides[s_side] {
+                    let f = formfactor::point_polygon(r.p, r.n, &verts);
+                    for (side, &fs) in f.iter().enumerate() {
+                        if pr.sides[side] {
+                            local[side][s_side] = fs as f64;
+                        }
+                    }
+                }
+                // Neither end is a cluster here: a rough direction, to the source's centre.
+                let total: f64 = local.iter().flatten().sum();
+                (local, (centre - r.p).normalize_or_zero().as_dvec3() * total)
+            }
+            Kernel::Quadrature => {
+                let mut dsum = glam::DVec3::ZERO;
+                for (j, s) in spts.iter().enumerate() {
+                    if skip == Some(j) {
+                        continue;
+                    }
+                    let d = s.p - r.p;
+                    let d2 = d.length_squared();
+                    if d2.is_nan() || d2 <= 0.0 {
+                        continue;
+                    }
+                    let dir = d / d2.sqrt();
+                    let (cr, rs) = cos_factor(r, dir, pr.sides);
+                    let (cs, ss) = cos_factor(s, -dir, ps.sides);
+                    let k = (cr * cs * s.w / (PI * d2 + s.w)) as f64;
+                    local[rs][ss] += k;
+                    dsum += dir.as_dvec3() * k;
+                }
+                // A point sees at most its hemisphere per side: the point-to-disc sum can
+                // exceed that for touching or interpenetrating ends.
+                for row in local.iter_mut() {
+                    let t: f64 = row.iter().sum();
+                    if t > 1.0 {
+                        row.iter_mut().for_each(|x| *x /= t);
+                    }
+                }
+                (local, dsum)
+            }
+        }
+    }
 }
 
 /// The oracle's cheap, conservative-leaning estimate of the power transfer area `F_RS * A_R`
