@@ -189,12 +189,12 @@ fn furnace_box_of_quads() {
 /// The target for a cluttered furnace (27 spheres and 8 two-sided quads a few radii
 /// apart, so that clusters, shafts and visibility all take part): every leaf within 0.5% of
 /// E/(1 - rho), energy within 0.1%, at fine settings. What remains at these settings is
-/// visibility noise (4,096 rays a link; at 2,048 the worst leaf is 0.6-0.7% off). About two
-/// and a half minutes in a release build, too long for the suite that CI runs, so it is
-/// opt-in: `cargo test --release -- --ignored`. The test below holds the same scene at
+/// visibility noise (4,096 rays a link: 0.42% and 0.48% at rho 0.5 and 0.9; at 2,048 rays
+/// 0.6-0.7%). About three minutes in a release build, too long for the suite that CI runs,
+/// so it is opt-in: `cargo test --release -- --ignored`. The test below holds the same scene at
 /// cheaper settings in every run.
 #[test]
-#[ignore = "2.5 min in release: run with `cargo test --release -- --ignored`"]
+#[ignore = "3 min in release: run with `cargo test --release -- --ignored`"]
 fn furnace_box_with_clutter_meets_the_target() {
     for rho in [0.5, 0.9] {
         let scene = fixtures::furnace_box(1.0, rho, true);
@@ -203,7 +203,11 @@ fn furnace_box_with_clutter_meets_the_target() {
             misfit: 0.003,
             ..fine(5e-4, 5e-4)
         };
-        let (worst, energy, _) = furnace(&scene, rho, params);
+        let (worst, energy, st) = furnace(&scene, rho, params);
+        eprintln!(
+            "rho {rho}: worst leaf {worst:.2e}, energy {energy:.2e}, {} links",
+            st.links.total
+        );
         assert!(worst <= 0.005, "worst leaf error {worst:.2e} (rho {rho})");
         assert!(energy <= 1e-3, "energy imbalance {energy:.2e} (rho {rho})");
     }
