@@ -366,6 +366,28 @@ fn write_json(path: &Path, v: &serde_json::Value) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
+/// The `--stats` record of a solve (and of the render that used it, with its timings).
+fn solve_json(
+    path: &Path,
+    args: &SolverArgs,
+    params: SolverParams,
+    stats: &SolveStats,
+    seconds: Option<(f64, f64)>,
+) -> serde_json::Value {
+    let mut v = json!({
+        "scene": path.display().to_string(),
+        "quality": args.quality,
+        "params": params,
+        "threads": rayon::current_num_threads(),
+        "stats": stats,
+    });
+    if let Some((solve_s, render_s)) = seconds {
+        v["solve_seconds"] = json!(solve_s);
+        v["render_seconds"] = json!(render_s);
+    }
+    v
+}
+
 fn solve_cmd(path: &Path, args: &SolverArgs, stats_path: Option<&Path>) -> Result<()> {
     let scene = load(path)?;
     let params = solver_params(&scene, args)?;
@@ -373,16 +395,7 @@ fn solve_cmd(path: &Path, args: &SolverArgs, stats_path: Option<&Path>) -> Resul
     let st = solver.stats();
     print_solve_stats(st);
     if let Some(sp) = stats_path {
-        write_json(
-            sp,
-            &json!({
-                "scene": path.display().to_string(),
-                "quality": args.quality,
-                "params": params,
-                "threads": rayon::current_num_threads(),
-                "stats": st,
-            }),
-        )?;
+        write_json(sp, &solve_json(path, args, params, st, None))?;
     }
     Ok(())
 }
@@ -429,15 +442,13 @@ fn render_cmd(
     if let Some(sp) = stats_path {
         write_json(
             sp,
-            &json!({
-                "scene": path.display().to_string(),
-                "quality": args.quality,
-                "params": params,
-                "threads": rayon::current_num_threads(),
-                "solve_seconds": solve_s,
-                "render_seconds": render_s,
-                "stats": solver.stats(),
-            }),
+            &solve_json(
+                path,
+                args,
+                params,
+                solver.stats(),
+                Some((solve_s, render_s)),
+            ),
         )?;
     }
     Ok(())
