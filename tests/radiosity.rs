@@ -45,16 +45,7 @@ fn camera() -> Camera {
 /// (object 1); nothing reflects, so the receiver's irradiance is the form factor.
 fn pair(receiver: Shape, source: Shape) -> Scene {
     let black = Material::diffuse("black", Rgb::ZERO).unwrap();
-    let light = Material::new(
-        "light",
-        Rgb::ZERO,
-        Rgb::ZERO,
-        Rgb::ZERO,
-        0.0,
-        1.0,
-        Rgb::splat(1.0 / PI),
-    )
-    .unwrap();
+    let light = Material::emitter("light", Rgb::splat(1.0 / PI)).unwrap();
     Scene {
         camera: camera(),
         materials: vec![black, light],

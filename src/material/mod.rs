@@ -143,6 +143,11 @@ impl Material {
         Self::new(name, rho, Rgb::ZERO, Rgb::ZERO, 0.0, 1.0, Rgb::ZERO)
     }
 
+    /// A black (non-reflecting) material emitting radiance `emission` from its front side.
+    pub fn emitter(name: impl Into<String>, emission: Rgb) -> Result<Self, MaterialError> {
+        Self::new(name, Rgb::ZERO, Rgb::ZERO, Rgb::ZERO, 0.0, 1.0, emission)
+    }
+
     /// Checks the module invariants. The error names the material, the field and the
     /// offending value.
     pub fn validate(&self) -> Result<(), MaterialError> {

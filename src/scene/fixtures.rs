@@ -109,18 +109,8 @@ pub fn two_disc_lights(size: u32) -> Scene {
     }];
     for (i, &(c, r, le)) in TWO_DISC_LIGHTS.iter().enumerate() {
         let normal = if i < 2 { Vec3::NEG_Y } else { Vec3::Y };
-        materials.push(
-            Material::new(
-                format!("light{i}"),
-                Rgb::ZERO,
-                Rgb::ZERO,
-                Rgb::ZERO,
-                0.0,
-                1.0,
-                Rgb::splat(le),
-            )
-            .expect("valid light"),
-        );
+        materials
+            .push(Material::emitter(format!("light{i}"), Rgb::splat(le)).expect("valid light"));
         objects.push(Object {
             shape: Shape::Disc(Disc::new(c, normal, r, 0.0).expect("valid disc")),
             material: MaterialId(i as u32 + 1),
@@ -215,16 +205,7 @@ pub fn cube_faces(lo: Vec3, s: f32) -> [(Vec3, Vec3, Vec3); 6] {
 pub fn spheres_in_room(n: usize, seed: u64) -> Scene {
     let wall = Material::diffuse("wall", Rgb::splat(0.6)).expect("valid wall");
     let ball = Material::diffuse("ball", Rgb::new(0.7, 0.5, 0.3)).expect("valid ball");
-    let light = Material::new(
-        "light",
-        Rgb::ZERO,
-        Rgb::ZERO,
-        Rgb::ZERO,
-        0.0,
-        1.0,
-        Rgb::splat(10.0),
-    )
-    .expect("valid light");
+    let light = Material::emitter("light", Rgb::splat(10.0)).expect("valid light");
     let mut objects: Vec<Object> = cube_faces(Vec3::ZERO, 10.0)
         .into_iter()
         .map(|(o, u, v)| Object {
