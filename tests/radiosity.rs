@@ -180,28 +180,34 @@ fn furnace_box_of_quads() {
 /// The target for a cluttered furnace (27 spheres and 8 two-sided quads a few radii
 /// apart, so that clusters, shafts and visibility all take part): every leaf within 0.5% of
 /// E/(1 - rho), energy within 0.1%, at fine settings. What remains at these settings is
-/// visibility noise (4,096 rays a link: 0.42% and 0.48% at rho 0.5 and 0.9; at 2,048 rays
-/// 0.6-0.7%). About three minutes in a release build, too long for the suite that CI runs,
-/// so it is opt-in: `cargo test --release -- --ignored`. The test below holds the same scene at
-/// cheaper settings in every run.
+/// visibility noise (4,096 rays a link; at 2,048 rays the worst leaf is 0.6-0.7% off).
+fn clutter_target(rho: f32) {
+    let scene = fixtures::furnace_box(1.0, rho, true);
+    let params = SolverParams {
+        visibility_rays: 4096,
+        misfit: 0.003,
+        ..fine(5e-4, 5e-4)
+    };
+    let (worst, energy, st) = furnace(&scene, rho, params);
+    eprintln!(
+        "rho {rho}: worst leaf {worst:.2e}, energy {energy:.2e}, {} links",
+        st.links.total
+    );
+    assert!(worst <= 0.005, "worst leaf error {worst:.2e} (rho {rho})");
+    assert!(energy <= 1e-3, "energy imbalance {energy:.2e} (rho {rho})");
+}
+
+/// Measured: worst leaf 0.42%, energy 2.6e-4 (162 k links); about a minute.
 #[test]
-#[ignore = "3 min in release: run with `cargo test --release -- --ignored`"]
-fn furnace_box_with_clutter_meets_the_target() {
-    for rho in [0.5, 0.9] {
-        let scene = fixtures::furnace_box(1.0, rho, true);
-        let params = SolverParams {
-            visibility_rays: 4096,
-            misfit: 0.003,
-            ..fine(5e-4, 5e-4)
-        };
-        let (worst, energy, st) = furnace(&scene, rho, params);
-        eprintln!(
-            "rho {rho}: worst leaf {worst:.2e}, energy {energy:.2e}, {} links",
-            st.links.total
-        );
-        assert!(worst <= 0.005, "worst leaf error {worst:.2e} (rho {rho})");
-        assert!(energy <= 1e-3, "energy imbalance {energy:.2e} (rho {rho})");
-    }
+fn furnace_box_with_clutter_meets_the_target_at_rho_half() {
+    clutter_target(0.5);
+}
+
+/// Measured: worst leaf 0.48%, energy 5.4e-4 (344 k links: the bounces at rho 0.9 refine
+/// twice as many). The suite's slowest test, about two minutes.
+#[test]
+fn furnace_box_with_clutter_meets_the_target_at_rho_0_9() {
+    clutter_target(0.9);
 }
 
 #[test]
@@ -219,7 +225,7 @@ fn furnace_box_with_clutter_exercises_clusters_and_visibility() {
     assert!(st.visibility_rays > 0);
     assert!(st.links.partially_visible > 0 && st.links.fully_visible > 0);
     // What the solver achieves today with 64 rays a link: 2.6% (visibility noise) and 2e-4
-    // (the ignored test above holds the target). Biased visibility (a kernel-weighted ratio
+    // (the tests above hold the target). Biased visibility (a kernel-weighted ratio
     // at one ray per point, or clipped estimates) made the small objects 10-15% dark or the
     // furnace 2% bright, and full-turn rings on the spheres with no edge check left their
     // poles 3-5% dark: these bounds catch that coming back.
