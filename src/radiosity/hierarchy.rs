@@ -484,22 +484,34 @@ impl Hierarchy {
     /// The leaf element of object `obj` holding parameters `uv`.
     pub fn leaf_at(&self, obj: ObjectId, uv: Vec2) -> NodeId {
         let mut id = self.object_node(obj);
-        loop {
-            let node = &self.nodes[id.index()];
-            if node.is_leaf() {
-                return id;
-            }
-            let Kind::Element { rect, .. } = node.kind else {
-                return id;
-            };
-            let (um, vm) = (0.5 * (rect[0] + rect[1]), 0.5 * (rect[2] + rect[3]));
-            let k = match node.split {
-                Split::U => (uv.x >= um) as u32,
-                Split::V => (uv.y >= vm) as u32,
-                Split::Both => (uv.x >= um) as u32 + 2 * (uv.y >= vm) as u32,
-                Split::None => return id,
-            };
-            id = NodeId(node.first_child + k);
+        while let Some(c) = self.child_at(id, uv) {
+            id = c;
+        }
+        id
+    }
+
+    /// The child of element `id` whose rectangle holds parameters `uv`, or `None` for a
+    /// leaf or a cluster.
+    pub fn child_at(&self, id: NodeId, uv: Vec2) -> Option<NodeId> {
+        let node = &self.nodes[id.index()];
+        if node.is_leaf() {
+            return None;
+        }
+        let Kind::Element { rect, .. } = node.kind else {
+            return None;
+        };
+        Self::child_index(rect, node.split, uv).map(|k| NodeId(node.first_child + k as u32))
+    }
+
+    /// Which of [`Hierarchy::child_rects`]`(rect, split)` holds parameters `uv` (`None` for
+    /// [`Split::None`]).
+    pub fn child_index(rect: [f32; 4], split: Split, uv: Vec2) -> Option<usize> {
+        let (um, vm) = (0.5 * (rect[0] + rect[1]), 0.5 * (rect[2] + rect[3]));
+        match split {
+            Split::U => Some((uv.x >= um) as usize),
+            Split::V => Some((uv.y >= vm) as usize),
+            Split::Both => Some((uv.x >= um) as usize + 2 * (uv.y >= vm) as usize),
+            Split::None => None,
         }
     }
 
