@@ -106,6 +106,38 @@ fn disc_lights_of_different_power_one_facing_away_match_quadrature() {
     let accel = Accel::build(&scene);
     let (img, stats) = render(&scene, &accel, 24, 24, params(1024, 5));
     assert_eq!(stats.dropped_samples, 0);
+    check_plane_pixels(&scene, &accel, &img);
+}
+
+/// The light tracer (the flat ground truth) on the same plane: a purely diffuse scene, so
+/// its image is the path tracer's.
+#[test]
+fn light_tracer_matches_quadrature_on_the_disc_lit_plane() {
+    use radcast::render::lighttrace::{self, LightTraceParams};
+    let scene = fixtures::two_disc_lights(24);
+    let accel = Accel::build(&scene);
+    let rig = radcast::render::CameraRig::new(&scene.camera, 24, 24);
+    let p = LightTraceParams {
+        photons: 2_000_000,
+        seed: 3,
+        ..Default::default()
+    };
+    let (img, stats) = lighttrace::render(&scene, &accel, &rig, p);
+    assert_eq!(stats.dropped, 0);
+    assert!(stats.splats > 0);
+    check_plane_pixels(&scene, &accel, &img);
+    // Batches have their own streams: the thread count does not change the image.
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    let (img1, _) = one.install(|| lighttrace::render(&scene, &accel, &rig, p));
+    assert_eq!(img, img1);
+}
+
+/// Every pixel well inside the plane within 15% of the quadrature at its centre, and the
+/// mean within 1%.
+fn check_plane_pixels(scene: &radcast::scene::Scene, accel: &Accel, img: &radcast::imaging::Image) {
     let rig = radcast::render::CameraRig::new(&scene.camera, 24, 24);
     let (mut sum_r, mut sum_e, mut n) = (0.0f64, 0.0f64, 0);
     for y in 0..24 {
