@@ -1,5 +1,6 @@
-//! The HRC solver's phases on the Cornell box (refine, gather, push-pull, a whole solve) and
-//! its growth with the number of objects (random spheres in a room).
+//! The HRC solver's phases on the Cornell box (refine, gather, push-pull, a whole solve), its
+//! growth with the number of objects (random spheres in a room), and what particles along
+//! links cost (the glass-sphere Cornell box and the ring, with and without particles).
 use criterion::{criterion_group, criterion_main, Criterion};
 use radcast::radiosity::{Quality, Solver};
 use radcast::scene::{fixtures, Scene};
@@ -58,5 +59,35 @@ fn scaling(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, phases, scaling);
+/// Whole solves with particles at default quality, against the same scene with the
+/// specular objects made diffuse (no particles), so the ratio is the particles' cost.
+fn particles(c: &mut Criterion) {
+    let mut g = c.benchmark_group("particles_default");
+    g.sample_size(10);
+    for name in ["cornell-glass", "ring"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
+        let scene = Scene::load(&path).expect("bundled scene loads");
+        let mut diffuse = scene.clone();
+        for m in &mut diffuse.materials {
+            m.specular = radcast::Rgb::ZERO;
+            m.transmission = radcast::Rgb::ZERO;
+        }
+        for (tag, sc) in [
+            ("with_particles", &scene),
+            ("specular_made_black", &diffuse),
+        ] {
+            let params = Quality::Default.params(sc);
+            g.bench_function(format!("{name}_{tag}"), |b| {
+                b.iter(|| {
+                    let mut s = Solver::new(sc, params).expect("objects");
+                    s.solve(|_| {});
+                    s.links().len()
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, phases, scaling, particles);
 criterion_main!(benches);

@@ -255,6 +255,58 @@ fn render_flat_writes_a_finite_image_and_refuses_without_flat() {
 }
 
 #[test]
+fn solve_reports_particles_and_the_flat_reference_renders() {
+    let stats = tmp("ring.json");
+    let out = radcast(&[
+        "solve",
+        "scenes/ring.toml",
+        "--quality",
+        "draft",
+        "--phi-ct",
+        "1e-5",
+        "--stats",
+        stats.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("particles"));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    assert_eq!(v["params"]["phi_ct"].as_f64().unwrap() as f32, 1e-5);
+    let p = &v["stats"]["particles"];
+    assert!(p["held"].as_u64().unwrap() > 0, "{p}");
+    assert!(p["power_stored"].as_f64().unwrap() > 0.0, "{p}");
+    // A diffuse scene: no particle record at all.
+    let out = radcast(&[
+        "solve",
+        "scenes/cornell.toml",
+        "--quality",
+        "draft",
+        "--stats",
+        stats.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    assert!(v["stats"]["particles"].is_null());
+
+    let exr = tmp("ring-flat-ref.exr");
+    let out = radcast(&[
+        "reference",
+        "scenes/ring.toml",
+        "--flat",
+        "--photons",
+        "200000",
+        "--width",
+        "40",
+        "--height",
+        "30",
+        "-o",
+        exr.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let img = radcast::imaging::read_image(&exr).unwrap();
+    assert!(img.is_finite() && img.mean().max_element() > 0.0);
+}
+
+#[test]
 fn bad_solver_arguments_are_errors() {
     for args in [
         &["solve", "scenes/cornell.toml", "--eps", "-1"][..],
@@ -262,6 +314,18 @@ fn bad_solver_arguments_are_errors() {
         &["solve", "scenes/cornell.toml", "--min-area", "-0.5"],
         &["solve", "scenes/cornell.toml", "--quality", "ultra"],
         &["solve", "scenes/cornell.toml", "--max-iterations", "0"],
+        &["solve", "scenes/ring.toml", "--phi-ct", "0"],
+        &["solve", "scenes/ring.toml", "--phi-ct", "inf"],
+        &["solve", "scenes/ring.toml", "--particle-passes", "0"],
+        &[
+            "reference",
+            "scenes/ring.toml",
+            "--flat",
+            "--photons",
+            "0",
+            "-o",
+            "x.exr",
+        ],
         &["solve", "no/such/scene.toml"],
     ] {
         let out = radcast(args);

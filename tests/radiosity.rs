@@ -25,6 +25,9 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
         max_iterations: 400,
         multigrid_levels: 2,
         misfit: 0.01,
+        phi_ct: 2e-6,
+        particle_passes: 4,
+        uneven_split: true,
         seed: 7,
     }
 }

@@ -26,32 +26,9 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Render the ground truth with the reference path tracer.
-    Reference {
-        /// Scene file (.toml or .mgf).
-        scene: PathBuf,
-        /// Samples per pixel.
-        #[arg(long, default_value_t = 64)]
-        spp: u32,
-        /// Output image (.exr linear, .png sRGB).
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Random seed.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Image width (default: the scene camera's).
-        #[arg(long)]
-        width: Option<u32>,
-        /// Image height (default: the scene camera's).
-        #[arg(long)]
-        height: Option<u32>,
-        /// Exposure multiplier for PNG output (default: the scene camera's `exposure`).
-        #[arg(long)]
-        exposure: Option<f32>,
-        /// Write the render statistics (paths, rays, throughput) as JSON.
-        #[arg(long)]
-        stats: Option<PathBuf>,
-    },
+    /// Render the ground truth with the reference path tracer (or, with --flat, the
+    /// ground truth of a flat render with the light tracer).
+    Reference(ReferenceArgs),
     /// Solve the diffuse light transport (hierarchical radiosity with clustering) and print
     /// the statistics.
     Solve {
@@ -105,10 +82,45 @@ pub enum Command {
     },
 }
 
+/// The reference renderers' settings.
+#[derive(Args, Debug, Clone)]
+pub struct ReferenceArgs {
+    /// Scene file (.toml or .mgf).
+    pub scene: PathBuf,
+    /// Samples per pixel (path tracer).
+    #[arg(long, default_value_t = 64)]
+    pub spp: u32,
+    /// Output image (.exr linear, .png sRGB).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Image width (default: the scene camera's).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height (default: the scene camera's).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Exposure multiplier for PNG output (default: the scene camera's `exposure`).
+    #[arg(long)]
+    pub exposure: Option<f32>,
+    /// Write the render statistics (paths, rays, throughput) as JSON.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+    /// Render what `render --flat` should show if the radiosity were exact: emission and
+    /// diffuse reflection at the first hit, caustics included, by light tracing.
+    #[arg(long)]
+    pub flat: bool,
+    /// Photons for --flat.
+    #[arg(long, default_value_t = 20_000_000)]
+    pub photons: u64,
+}
+
 /// Settings of the radiosity solver shared by the commands that solve.
 #[derive(Args, Debug, Clone)]
 pub struct SolverArgs {
-    /// Preset: eps, minimum element area, quadrature and visibility rays.
+    /// Preset: eps, minimum element area, quadrature, visibility rays and phi_ct.
     #[arg(long, value_enum, default_value_t = Quality::Default)]
     pub quality: Quality,
     /// BFA threshold as a fraction of the total emitted power (overrides the preset).
@@ -120,4 +132,12 @@ pub struct SolverArgs {
     /// Iteration cap.
     #[arg(long)]
     pub max_iterations: Option<u32>,
+    /// Power per particle (phi_ct) as a fraction of the total emitted power (overrides the
+    /// preset: smaller means more particles, sharper caustics, a slower solve).
+    #[arg(long)]
+    pub phi_ct: Option<f32>,
+    /// Particles a link accumulates over iterations, in units of its current n_RS
+    /// (overrides the preset).
+    #[arg(long)]
+    pub particle_passes: Option<u32>,
 }

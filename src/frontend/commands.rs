@@ -1,8 +1,9 @@
 //! What each subcommand does.
-use super::cli::{Cli, Command, SolverArgs};
+use super::cli::{Cli, Command, ReferenceArgs, SolverArgs};
 use crate::accel::Accel;
 use crate::imaging::{check_output_path, compare, read_image, write_image};
 use crate::radiosity::{SolveStats, Solver, SolverParams};
+use crate::render::lighttrace::{self, LightTraceParams};
 use crate::render::reference::{self, ReferenceParams};
 use crate::render::{flat, CameraRig};
 use crate::scene::Scene;
@@ -25,25 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
     }
     match cli.command {
         Command::Info { scene, json } => info(&scene, json),
-        Command::Reference {
-            scene,
-            spp,
-            output,
-            seed,
-            width,
-            height,
-            exposure,
-            stats,
-        } => reference_cmd(
-            &scene,
-            spp,
-            &output,
-            seed,
-            width,
-            height,
-            exposure,
-            stats.as_deref(),
-        ),
+        Command::Reference(args) => reference_cmd(&args),
         Command::Solve {
             scene,
             solver,
@@ -215,60 +198,89 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn reference_cmd(
-    path: &Path,
-    spp: u32,
-    output: &Path,
-    seed: u64,
-    width: Option<u32>,
-    height: Option<u32>,
-    exposure: Option<f32>,
-    stats_path: Option<&Path>,
-) -> Result<()> {
-    if spp == 0 {
+fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
+    if a.spp == 0 {
         bail!("--spp must be at least 1");
     }
-    check_output_path(output)?;
-    let scene = load(path)?;
-    let (w, h) = image_size(&scene, width, height)?;
-    let exposure = display_exposure(&scene, exposure)?;
+    if a.flat && a.photons == 0 {
+        bail!("--photons must be at least 1");
+    }
+    check_output_path(&a.output)?;
+    let scene = load(&a.scene)?;
+    let (w, h) = image_size(&scene, a.width, a.height)?;
+    let exposure = display_exposure(&scene, a.exposure)?;
     let t0 = Instant::now();
     let accel = Accel::build(&scene);
     let build_s = t0.elapsed().as_secs_f64();
-    let params = ReferenceParams {
-        spp,
-        seed,
-        ..Default::default()
-    };
     let t1 = Instant::now();
-    let (img, stats) = reference::render(&scene, &accel, w, h, params);
-    let render_s = t1.elapsed().as_secs_f64();
-    write_image(&img, output, exposure)?;
-    let paths_per_s = stats.paths as f64 / render_s;
-    let rays_per_s = (stats.rays + stats.shadow_rays) as f64 / render_s;
-    eprintln!(
-        "reference: {w}x{h} {spp} spp in {render_s:.2} s ({:.2} Mpaths/s, {:.2} Mrays/s: {} rays + {} shadow rays), bvh {build_s:.3} s -> {}",
-        paths_per_s / 1e6,
-        rays_per_s / 1e6,
-        stats.rays,
-        stats.shadow_rays,
-        output.display()
-    );
-    if stats.dropped_samples > 0 {
-        eprintln!(
-            "radcast: warning: {} non-finite path samples were dropped",
-            stats.dropped_samples
+    // Throughput, for the path tracer.
+    let mut rates = (None, None);
+    let (img, stats, summary) = if a.flat {
+        let rig = CameraRig::new(&scene.camera, w, h);
+        let params = LightTraceParams {
+            photons: a.photons,
+            seed: a.seed,
+            ..Default::default()
+        };
+        let (img, st) = lighttrace::render(&scene, &accel, &rig, params);
+        if st.dropped > 0 {
+            eprintln!(
+                "radcast: warning: {} non-finite splats were dropped",
+                st.dropped
+            );
+        }
+        let s = format!(
+            "reference (flat, light tracer): {w}x{h} {} photons in {:.2} s ({} splats, {} rays + {} shadow rays)",
+            st.photons,
+            t1.elapsed().as_secs_f64(),
+            st.splats,
+            st.rays,
+            st.shadow_rays
         );
-    }
-    if let Some(sp) = stats_path {
+        (img, serde_json::to_value(st)?, s)
+    } else {
+        let params = ReferenceParams {
+            spp: a.spp,
+            seed: a.seed,
+            ..Default::default()
+        };
+        let (img, st) = reference::render(&scene, &accel, w, h, params);
+        let render_s = t1.elapsed().as_secs_f64();
+        if st.dropped_samples > 0 {
+            eprintln!(
+                "radcast: warning: {} non-finite path samples were dropped",
+                st.dropped_samples
+            );
+        }
+        rates = (
+            Some(st.paths as f64 / render_s),
+            Some((st.rays + st.shadow_rays) as f64 / render_s),
+        );
+        let s = format!(
+            "reference: {w}x{h} {} spp in {render_s:.2} s ({:.2} Mpaths/s, {:.2} Mrays/s: {} rays + {} shadow rays)",
+            a.spp,
+            st.paths as f64 / render_s / 1e6,
+            (st.rays + st.shadow_rays) as f64 / render_s / 1e6,
+            st.rays,
+            st.shadow_rays,
+        );
+        (img, serde_json::to_value(st)?, s)
+    };
+    let render_s = t1.elapsed().as_secs_f64();
+    write_image(&img, &a.output, exposure)?;
+    eprintln!("{summary}, bvh {build_s:.3} s -> {}", a.output.display());
+    if let Some(sp) = &a.stats {
         let v = json!({
-            "scene": path.display().to_string(),
-            "width": w, "height": h, "spp": spp, "seed": seed,
+            "scene": a.scene.display().to_string(),
+            "width": w, "height": h, "seed": a.seed,
+            "method": if a.flat { "light tracer (flat)" } else { "path tracer" },
+            "spp": if a.flat { None } else { Some(a.spp) },
+            "photons": if a.flat { Some(a.photons) } else { None },
             "threads": rayon::current_num_threads(),
             "bvh_build_seconds": build_s,
             "render_seconds": render_s,
-            "paths_per_second": paths_per_s,
-            "rays_per_second": rays_per_s,
+            "paths_per_second": rates.0,
+            "rays_per_second": rates.1,
             "stats": stats,
         });
         std::fs::write(sp, serde_json::to_string_pretty(&v)?)
@@ -297,6 +309,18 @@ fn solver_params(scene: &Scene, a: &SolverArgs) -> Result<SolverParams> {
             bail!("--max-iterations must be at least 1");
         }
         p.max_iterations = n;
+    }
+    if let Some(f) = a.phi_ct {
+        if !(f.is_finite() && f > 0.0) {
+            bail!("--phi-ct must be a positive number (got {f})");
+        }
+        p.phi_ct = f;
+    }
+    if let Some(n) = a.particle_passes {
+        if n == 0 {
+            bail!("--particle-passes must be at least 1");
+        }
+        p.particle_passes = n;
     }
     Ok(p)
 }
@@ -348,10 +372,29 @@ fn print_solve_stats(st: &SolveStats) {
         },
         st.last_change
     );
+    if let Some(p) = &st.particles {
+        println!(
+            "particles    {} emitted (surface-surface {}, cluster-surface {}, cluster-cluster {}) over {} links, {} held",
+            p.emitted_surface_surface + p.emitted_cluster_surface + p.emitted_cluster_cluster,
+            p.emitted_surface_surface,
+            p.emitted_cluster_surface,
+            p.emitted_cluster_cluster,
+            p.links,
+            p.held
+        );
+        println!(
+            "             {} stored, {} absorbed, {} escaped, {} blocked, {} capped; {} elements created",
+            p.stored, p.absorbed, p.escaped, p.blocked, p.capped, p.elements_created
+        );
+        println!(
+            "             power arriving {:.4e} W (links {:.4e}), stored {:.4e}, escaped {:.4e}",
+            p.power_arriving, p.power_arriving_links, p.power_stored, p.power_escaped
+        );
+    }
     let t = &st.time;
     println!(
-        "time         {:.3} s: build {:.3}, refine {:.3}, form factors {:.3}, gather {:.3}, push-pull {:.3}",
-        t.total, t.build, t.refine, t.form_factors, t.gather, t.push_pull
+        "time         {:.3} s: build {:.3}, refine {:.3}, form factors {:.3}, gather {:.3}, particles {:.3}, push-pull {:.3}",
+        t.total, t.build, t.refine, t.form_factors, t.gather, t.particles, t.push_pull
     );
     let e = &st.energy;
     println!(

@@ -10,7 +10,8 @@
 //! - [`formfactor`]: the exact point-to-polygon form factor and closed-form references;
 //! - [`shaft`]: the shaft between two boxes;
 //! - [`links`]: links and their blocker lists;
-//! - [`solver`]: refine, gather, push-pull, statistics;
+//! - [`particles`]: particles along links to non-diffuse receivers (the paper's §3.2);
+//! - [`solver`]: refine, gather, particles, placement, push-pull, statistics;
 //! - [`snapshot`]: the immutable solution a display thread reads.
 //!
 //! Data flow: a [`Scene`](crate::scene::Scene) goes in; [`Snapshot`]s come out. Nothing here
@@ -19,6 +20,7 @@
 pub mod formfactor;
 pub mod hierarchy;
 pub mod links;
+pub mod particles;
 pub mod shaft;
 pub mod snapshot;
 pub mod solver;

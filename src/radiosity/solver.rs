@@ -1,11 +1,16 @@
-//! The HRC solver: refinement, gathering, push-pull, multigridding, statistics.
+//! The HRC solver: refinement, gathering, particles and their placement, push-pull,
+//! multigridding, statistics.
 //!
 //! One [`Solver`] owns a hierarchy, its links and the radiometric state of every node
 //! (radiosity and irradiance per side). An iteration refines the links against the current
 //! radiosities (BFA oracle), computes the accurate form factor and visibility of every new
-//! link, gathers irradiance over all links (Jacobi: from the previous radiosities) and
-//! push-pulls. Quantities are per unit area of one side: radiosity `B` (W/m^2 leaving),
-//! irradiance `I` (W/m^2 arriving); leaves have `B = E + rho_d * I`.
+//! link, gathers irradiance over all links (Jacobi: from the previous radiosities), lets the
+//! links to non-diffuse receivers carry particles ([`super::particles`]) and places their
+//! stored power in the hierarchy by the spread-factor rule (eq. 1, with the departures listed
+//! in ARCHITECTURE.md), and push-pulls: a leaf's irradiance is the links' part plus the
+//! particles' part `sum(phi) / A`, constant over the element it was placed at. Quantities
+//! are per unit area of one side: radiosity `B` (W/m^2 leaving), irradiance `I` (W/m^2
+//! arriving); leaves have `B = E + rho_d * I`.
 //!
 //! Beyond the textbook (each measured on the furnace box, see ARCHITECTURE.md): irradiance is
 //! pushed as a linear function over each element (`Linear`); clusters receive and emit
@@ -25,6 +30,7 @@
 
 use super::hierarchy::{cluster_sides, Hierarchy, Kind, NodeId, Split};
 use super::links::{collect_blockers, Link, LinkKind};
+use super::particles::{concentrated, EmitCtx, ParticleStats, Particles, Placed, UNPLACED};
 use super::shaft::Shaft;
 use super::snapshot::Snapshot;
 use super::transfer::{self, area_factor, end_policy, LinkVisibility, Quadrature};
@@ -63,7 +69,15 @@ pub struct SolverParams {
     /// up over the many links of a receiver's ancestors, all just under the threshold, near
     /// the same edges.
     pub misfit: f32,
-    /// Seed of the visibility rays.
+    /// Power per particle (`phi_ct`) as a fraction of the total emitted power.
+    pub phi_ct: f32,
+    /// Particles a link accumulates over iterations, in units of its current `n_RS`.
+    pub particle_passes: u32,
+    /// Placement also pushes particles down where they land unevenly on an element's
+    /// children beyond noise, not only where the spread-factor rule (eq. 1) finds them
+    /// concentrated.
+    pub uneven_split: bool,
+    /// Seed of the visibility rays and particles.
     pub seed: u64,
 }
 
@@ -84,10 +98,10 @@ impl Quality {
     /// total surface area).
     pub fn params(self, scene: &Scene) -> SolverParams {
         let total: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
-        let (eps, area_frac, k, rays) = match self {
-            Quality::Draft => (2e-3, 2e-3, 2, 4),
-            Quality::Default => (4e-4, 4e-4, 3, 8),
-            Quality::High => (1e-4, 1e-4, 4, 16),
+        let (eps, area_frac, k, rays, phi_ct) = match self {
+            Quality::Draft => (2e-3, 2e-3, 2, 4, 1e-5),
+            Quality::Default => (4e-4, 4e-4, 3, 8, 2e-6),
+            Quality::High => (1e-4, 1e-4, 4, 16, 5e-7),
         };
         SolverParams {
             eps,
@@ -101,6 +115,9 @@ impl Quality {
             max_iterations: 100,
             multigrid_levels: 2,
             misfit: MISFIT_FACTOR,
+            phi_ct,
+            particle_passes: PARTICLE_PASSES,
+            uneven_split: true,
             seed: 1,
         }
     }
@@ -136,6 +153,8 @@ pub struct PhaseTimes {
     pub form_factors: f64,
     /// Gathering.
     pub gather: f64,
+    /// Particles: emission, propagation, placement.
+    pub particles: f64,
     /// Push-pull.
     pub push_pull: f64,
     /// Everything.
@@ -198,6 +217,8 @@ pub struct SolveStats {
     pub coverage_clamped: usize,
     /// Largest leaf coverage before scaling (1 for a closed scene with exact form factors).
     pub max_coverage: f32,
+    /// Particles along links to non-diffuse receivers (`None`: the scene has none).
+    pub particles: Option<ParticleStats>,
 }
 
 /// Irradiance over an element as a linear function of its normalised (u, v) (each in
@@ -314,6 +335,18 @@ fn boxes_overlap(a: &crate::geometry::Aabb, b: &crate::geometry::Aabb) -> bool {
     a.min.cmple(b.max).all() && b.min.cmple(a.max).all()
 }
 
+/// The radiosity a link's source sends over it, per source side: a cluster emits towards
+/// the receiver, along `-dir` on average (see [`Directional`]).
+#[inline]
+fn source_of(h: &Hierarchy, b: &[[Rgb; 2]], b1: &[[Rgb; 3]], l: &Link) -> [Rgb; 2] {
+    let s = l.src.index();
+    if h.node(l.src).is_cluster() {
+        [(b[s][0] - dot3(&b1[s], l.dir)).max(Rgb::ZERO), Rgb::ZERO]
+    } else {
+        b[s]
+    }
+}
+
 /// `v . d` for a vector of colours.
 #[inline]
 fn dot3(v: &[Rgb; 3], d: Vec3) -> Rgb {
@@ -322,6 +355,23 @@ fn dot3(v: &[Rgb; 3], d: Vec3) -> Rgb {
 
 /// The presets' misfit threshold (see [`SolverParams::misfit`]).
 const MISFIT_FACTOR: f32 = 0.01;
+
+/// The presets' particle passes (see [`SolverParams::particle_passes`]).
+const PARTICLE_PASSES: u32 = 4;
+
+/// The spread-factor rule's threshold (eq. 1).
+const ZETA: f32 = 0.5;
+
+/// Placement pushes particles down only while they carry the power of this many particles
+/// and count as at least this many (Kish's effective number, so that a few heavy particles
+/// count as few): fewer make an element's irradiance mostly noise.
+const PLACEMENT_PARTICLES: f32 = 32.0;
+
+/// Placement may subdivide elements down to the minimum area divided by this, four levels
+/// of splitting below refinement's finest: caustics are sharper than the diffuse light
+/// refinement resolves, and the particle count, not the area, should stop the descent. On
+/// `ring.toml` at phi_ct 5e-8 the caustic's relMSE was 0.14 at 16, 0.06 at 64, 0.04 at 256.
+const PLACEMENT_AREA_DIVISOR: f32 = 256.0;
 
 /// What refinement decided for a link.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -366,6 +416,16 @@ pub struct Solver<'a> {
     emission: Vec<[Rgb; 2]>,
     rho: Vec<Rgb>,
     csides: Vec<[bool; 2]>,
+    /// Particle state; `None` when no object is non-diffuse.
+    particles: Option<Particles>,
+    /// Particle irradiance placed at each node (constant over it), per side.
+    part_irr: Vec<[Rgb; 2]>,
+    /// Each leaf's particle irradiance (its own plus its ancestors'), per side.
+    part_leaf: Vec<[Rgb; 2]>,
+    /// Per node: the last full placement deposited particles there.
+    deposit_mark: Vec<bool>,
+    /// Placement's output, `(link, deposit, node)` (kept to reuse its allocation).
+    placed: Vec<(u32, u32, NodeId)>,
     total_power: f32,
     stats: SolveStats,
     epoch: u64,
@@ -420,6 +480,7 @@ impl<'a> Solver<'a> {
             finished: false,
         };
         let n = h.len();
+        let particles = Particles::new(scene, &h);
         let mut s = Solver {
             scene,
             params,
@@ -439,6 +500,11 @@ impl<'a> Solver<'a> {
             emission,
             rho,
             csides,
+            particles,
+            part_irr: vec![[Rgb::ZERO; 2]; n],
+            part_leaf: vec![[Rgb::ZERO; 2]; n],
+            deposit_mark: Vec::new(),
+            placed: Vec::new(),
             total_power: total_power as f32,
             stats: SolveStats {
                 objects: scene.objects.len(),
@@ -553,6 +619,14 @@ impl<'a> Solver<'a> {
         let t = Instant::now();
         self.gather();
         self.stats.time.gather += t.elapsed().as_secs_f64();
+        // Particles only at the finest multigrid level: coarser links are replaced within a
+        // few iterations and their particles with them (on `ring.toml` shooting at every
+        // level cost 2.5 times the time for the same error).
+        if self.particles.is_some() && eps <= self.params.eps {
+            let t = Instant::now();
+            self.particle_pass();
+            self.stats.time.particles += t.elapsed().as_secs_f64();
+        }
         let t = Instant::now();
         let before: Vec<[Rgb; 2]> = self.b.clone();
         self.push_pull();
@@ -716,6 +790,11 @@ impl<'a> Solver<'a> {
         self.leaf_irr.resize(n, [Rgb::ZERO; 2]);
         self.moment.resize(n, [Rgb::ZERO; 3]);
         self.b1.resize(n, [Rgb::ZERO; 3]);
+        self.part_irr.resize(n, [Rgb::ZERO; 2]);
+        self.part_leaf.resize(n, [Rgb::ZERO; 2]);
+        if self.particles.is_some() || !self.deposit_mark.is_empty() {
+            self.deposit_mark.resize(n, false);
+        }
         self.extend_node_caches();
     }
 
@@ -888,13 +967,7 @@ impl<'a> Solver<'a> {
                 let mut dacc = Directional::ZERO;
                 let recv_cluster = h.nodes()[n].is_cluster();
                 for l in &links[offsets[n] as usize..offsets[n + 1] as usize] {
-                    let bs = if h.node(l.src).is_cluster() {
-                        // A cluster emits towards the receiver, along -dir on average.
-                        let s = l.src.index();
-                        [(b[s][0] - dot3(&b1[s], l.dir)).max(Rgb::ZERO), Rgb::ZERO]
-                    } else {
-                        b[l.src.index()]
-                    };
+                    let bs = source_of(h, b, b1, l);
                     if recv_cluster {
                         let m = bs[0] * l.ff[0][0] + bs[1] * l.ff[0][1];
                         dacc.a += m;
@@ -1037,6 +1110,9 @@ impl<'a> Solver<'a> {
             t[0] *= sc[0];
             t[1] *= sc[1];
         }
+        if self.particles.is_some() {
+            self.push_particles(&mut leaf);
+        }
         (self.irr, self.dir_irr, self.leaf_irr) = (irr, dir_irr, leaf);
         for i in (0..n).rev() {
             let node = &self.h.nodes()[i];
@@ -1098,6 +1174,274 @@ impl<'a> Solver<'a> {
         }
     }
 
+    /// One particle iteration: every link to a non-diffuse receiver shoots what it lacks
+    /// (see [`super::particles`]), the stored power is evaluated at the current radiosities
+    /// and placed in the hierarchy by the spread-factor rule.
+    fn particle_pass(&mut self) {
+        let Some(mut parts) = self.particles.take() else {
+            return;
+        };
+        let flux: Vec<f32> = self
+            .links
+            .par_iter()
+            .map(|l| self.link_flux(&parts, l))
+            .collect();
+        let t_shoot = Instant::now();
+        let phi_ct = (self.params.phi_ct * self.total_power).max(f32::MIN_POSITIVE);
+        let ctx = EmitCtx {
+            scene: self.scene,
+            h: &self.h,
+            seed: self.params.seed,
+        };
+        parts.emit(
+            &ctx,
+            &self.links,
+            &flux,
+            phi_ct,
+            self.params.particle_passes.max(1),
+        );
+        parts.stats.time_shoot += t_shoot.elapsed().as_secs_f64();
+        let t_place = Instant::now();
+        let buckets = parts.evaluate(&self.links, &self.b, self.scene.objects.len());
+        // Placement's power threshold (eq. 1's eps): what PLACEMENT_PARTICLES particles carry
+        // once every link holds its passes.
+        let eps_place = PLACEMENT_PARTICLES * phi_ct / self.params.particle_passes.max(1) as f32;
+        let full = parts.needs_full_placement();
+        if full {
+            parts.stats.full_placements += 1;
+        }
+        let before = self.h.len();
+        self.part_irr = vec![[Rgb::ZERO; 2]; before];
+        self.placed.clear();
+        if full {
+            self.deposit_mark = vec![false; before];
+            for (o, mut list) in buckets.into_iter().enumerate() {
+                if !list.is_empty() {
+                    let top = self.h.object_node(ObjectId(o as u32));
+                    self.place(top, &mut list, eps_place);
+                }
+            }
+        } else {
+            self.deposit_mark.resize(before, false);
+            for (o, p) in buckets
+                .iter()
+                .enumerate()
+                .flat_map(|(o, list)| list.iter().map(move |p| (o, p)))
+            {
+                let id = if p.node != UNPLACED {
+                    NodeId(p.node)
+                } else {
+                    // New: down the elements to where the last placement deposited.
+                    let mut id = self.h.object_node(ObjectId(o as u32));
+                    while !self.deposit_mark[id.index()] {
+                        match self.h.child_at(id, p.uv) {
+                            Some(c) => id = c,
+                            None => break,
+                        }
+                    }
+                    self.placed.push((p.link, p.deposit, id));
+                    id
+                };
+                self.part_irr[id.index()][p.side as usize] += p.power / self.h.node(id).area;
+            }
+        }
+        let mut placed = std::mem::take(&mut self.placed);
+        placed.sort_unstable();
+        parts.set_nodes(&self.links, &placed);
+        self.placed = placed;
+        self.particles = Some(parts);
+        let created = self.h.len() - before;
+        if created > 0 {
+            // The new elements hold no links.
+            let last = self.offsets.last().copied().unwrap_or(0);
+            self.offsets.resize(self.h.len() + 1, last);
+            self.update_coverage();
+        }
+        if let Some(p) = self.particles.as_mut() {
+            p.stats.elements_created += created;
+            p.stats.time_place += t_place.elapsed().as_secs_f64();
+        }
+    }
+
+    /// A link's flux onto its receiver's non-diffuse surfaces by the gather (luminance W): the
+    /// irradiance its form factors give, times the non-diffuse area. 0 for other receivers.
+    fn link_flux(&self, parts: &Particles, l: &Link) -> f32 {
+        let area = parts.nd_area(&self.h, l.recv);
+        if area <= 0.0 {
+            return 0.0;
+        }
+        let bs = source_of(&self.h, &self.b, &self.b1, l);
+        let rs = if self.h.node(l.recv).is_cluster() {
+            1
+        } else {
+            2
+        };
+        let m: Rgb = (0..rs)
+            .map(|r| bs[0] * l.ff[r][0] + bs[1] * l.ff[r][1])
+            .sum();
+        luminance(m) * area
+    }
+
+    /// Places particles stored on the object of element `id` (at or below it): pushes them
+    /// to the children while the spread-factor rule says they are concentrated and they
+    /// carry at least `eps` (W), subdividing where needed; else deposits them here.
+    fn place(&mut self, id: NodeId, parts: &mut [Placed], eps: f32) {
+        let node = self.h.node(id);
+        let area = node.area;
+        let (mut total, mut sq) = (0.0f64, 0.0f64);
+        for p in parts.iter() {
+            let l = luminance(p.power) as f64;
+            total += l;
+            sq += l * l;
+        }
+        // Kish's effective number of particles: a few heavy particles count as few.
+        let n_eff = if sq > 0.0 { total * total / sq } else { 0.0 };
+        let min_area = self.params.min_area / PLACEMENT_AREA_DIVISOR;
+        let push = total >= eps as f64
+            && n_eff >= PLACEMENT_PARTICLES as f64
+            && (node.child_count > 0 || self.h.can_subdivide(self.scene, id, min_area))
+            && (concentrated(parts, area, ZETA)
+                || (self.params.uneven_split && self.uneven(id, parts)));
+        if !push {
+            let acc = &mut self.part_irr[id.index()];
+            for p in parts.iter() {
+                acc[p.side as usize] += p.power / area;
+                self.placed.push((p.link, p.deposit, id));
+            }
+            self.deposit_mark[id.index()] = true;
+            return;
+        }
+        if self.h.node(id).is_leaf() {
+            self.subdivide(id);
+        }
+        // Group the particles by child (a counting sort: at most 4 children).
+        let node = self.h.node(id);
+        let (first, count) = (node.first_child, node.child_count as usize);
+        let key = |p: &Placed| {
+            self.h
+                .child_at(id, p.uv)
+                .map_or(0, |c| (c.0 - first) as usize)
+                .min(count - 1)
+        };
+        let mut starts = [0usize; 5];
+        for p in parts.iter() {
+            starts[key(p) + 1] += 1;
+        }
+        for k in 0..4 {
+            starts[k + 1] += starts[k];
+        }
+        let mut sorted = parts.to_vec();
+        let mut next = starts;
+        for p in parts.iter() {
+            let k = key(p);
+            sorted[next[k]] = *p;
+            next[k] += 1;
+        }
+        parts.copy_from_slice(&sorted);
+        drop(sorted);
+        for k in 0..count {
+            let group = &mut parts[starts[k]..starts[k + 1]];
+            if !group.is_empty() {
+                self.place(NodeId(first + k as u32), group, eps);
+            }
+        }
+    }
+
+    /// True when the particles on element `id` land on its (existing or prospective)
+    /// children unevenly beyond noise: a uniform deposit here would misplace more power,
+    /// `sum |Phi_c - a_c Phi|` over children of area fraction `a_c`, than three times what
+    /// the particles' own scatter explains. The spread-factor rule alone keeps a caustic
+    /// at the level of whatever wider light shares its element (a ring's caustic on a table
+    /// that the ring's outside also lights).
+    fn uneven(&self, id: NodeId, parts: &[Placed]) -> bool {
+        let node = self.h.node(id);
+        let Kind::Element { object, rect } = node.kind else {
+            return false;
+        };
+        let shape = &self.scene.objects[object.0 as usize].shape;
+        let split = if node.child_count > 0 {
+            node.split
+        } else {
+            Hierarchy::split_for(shape, rect)
+        };
+        let rects = Hierarchy::child_rects(rect, split);
+        if rects.len() < 2 {
+            return false;
+        }
+        let areas: Vec<f64> = rects
+            .iter()
+            .map(|r| shape.area_of_uv_rect(r[0], r[1], r[2], r[3]) as f64)
+            .collect();
+        let whole: f64 = areas.iter().sum();
+        let mut power = [0.0f64; 4];
+        let (mut total, mut sq) = (0.0f64, 0.0f64);
+        for p in parts {
+            let l = luminance(p.power) as f64;
+            if let Some(k) = Hierarchy::child_index(rect, split, p.uv) {
+                power[k] += l;
+            }
+            total += l;
+            sq += l * l;
+        }
+        let (mut misplaced, mut noise) = (0.0f64, 0.0f64);
+        for (k, a) in areas.iter().enumerate() {
+            let f = a / whole;
+            misplaced += (power[k] - f * total).abs();
+            noise += (f * (1.0 - f)).sqrt();
+        }
+        misplaced > 3.0 * noise * sq.sqrt()
+    }
+
+    /// Hands the placed particle irradiance down to the leaves (constant over the element
+    /// it was placed at) and adds it to their totals, after the coverage scale: coverage is a
+    /// property of the links.
+    fn push_particles(&mut self, leaf: &mut [[Rgb; 2]]) {
+        let n = self.h.len();
+        self.part_irr.resize(n, [Rgb::ZERO; 2]);
+        self.part_leaf.resize(n, [Rgb::ZERO; 2]);
+        for (i, (node, total)) in self.h.nodes().iter().zip(leaf.iter_mut()).enumerate() {
+            let base = match node.parent {
+                Some(p) if !self.h.node(p).is_cluster() => self.part_leaf[p.index()],
+                _ => [Rgb::ZERO; 2],
+            };
+            let own = self.part_irr[i];
+            let t = [base[0] + own[0], base[1] + own[1]];
+            self.part_leaf[i] = t;
+            if node.is_leaf() && !node.is_cluster() {
+                total[0] += t[0];
+                total[1] += t[1];
+            }
+        }
+    }
+
+    /// The particle irradiance of a node per side after the last push-pull (its own plus its
+    /// ancestors'; a leaf's total irradiance includes it).
+    pub fn particle_irradiance(&self, id: NodeId) -> [Rgb; 2] {
+        self.part_leaf
+            .get(id.index())
+            .copied()
+            .unwrap_or([Rgb::ZERO; 2])
+    }
+
+    /// Power the links bring to non-diffuse surfaces (luminance W): the leaves' irradiance
+    /// without the particles' part, times their area, both sides.
+    fn nd_link_power(&self, parts: &Particles) -> f64 {
+        let mut sum = 0.0f64;
+        for (i, node) in self.h.nodes().iter().enumerate() {
+            let Kind::Element { object, .. } = node.kind else {
+                continue;
+            };
+            if !node.is_leaf() || !parts.nd[object.0 as usize] {
+                continue;
+            }
+            for s in 0..2 {
+                let link = self.leaf_irr[i][s] - self.part_leaf[i][s];
+                sum += luminance(link) as f64 * node.area as f64;
+            }
+        }
+        sum
+    }
+
     /// Power bookkeeping over the leaves.
     pub fn energy(&self) -> Energy {
         let mut e = Energy::default();
@@ -1119,6 +1463,13 @@ impl<'a> Solver<'a> {
                 e.leaving += luminance(*b) as f64 * a;
                 e.arriving += luminance(*irr) as f64 * a;
             }
+        }
+        if let Some(p) = &self.particles {
+            // Light that non-diffuse surfaces send on is not absorbed there: it leaves as
+            // particles, lands (already in `arriving`) or escapes.
+            let scattered = p.stats.power_stored + p.stats.power_escaped;
+            e.absorbed -= scattered;
+            e.leaving += scattered;
         }
         e.escaped = e.leaving - e.arriving;
         e.balance_error = if e.emitted > 0.0 {
@@ -1169,6 +1520,12 @@ impl<'a> Solver<'a> {
         };
         s.links = lc;
         s.energy = self.energy();
+        s.particles = self.particles.as_ref().map(|p| {
+            let mut ps = p.stats;
+            ps.power_arriving_links = self.nd_link_power(p);
+            ps.time = s.time.particles;
+            ps
+        });
         s.memory_bytes = self.h.len()
             * (std::mem::size_of::<super::hierarchy::Node>()
                 + 2 * std::mem::size_of::<[Rgb; 2]>()
@@ -1177,7 +1534,8 @@ impl<'a> Solver<'a> {
                 + 2 * std::mem::size_of::<[Rgb; 3]>()
                 + std::mem::size_of::<Vec3>())
             + self.links.len() * std::mem::size_of::<Link>()
-            + blockers * std::mem::size_of::<NodeId>();
+            + blockers * std::mem::size_of::<NodeId>()
+            + self.particles.as_ref().map_or(0, |p| p.memory_bytes());
         self.stats = s;
     }
 

@@ -83,6 +83,75 @@ pub fn furnace_with_lossless_spheres(le: f32, rho: f32, size: u32) -> Scene {
     s
 }
 
+/// The light of [`mirror_under_light`]: half-width and height of the square, its radiance.
+pub const MIRROR_LIGHT: (f32, f32, f32) = (0.1, 1.0, 100.0);
+/// The ceiling of [`mirror_under_light`]: half-width and height.
+pub const MIRROR_CEILING: (f32, f32) = (2.0, 2.0);
+
+/// A black square light (half-width and height [`MIRROR_LIGHT`]) facing down at a perfect
+/// horizontal mirror `y = 0` (specular 1, 20 x 20), under a black diffuse ceiling
+/// ([`MIRROR_CEILING`]) facing down. The light cannot see the ceiling: all its light arrives
+/// by the mirror, as if from the light's image in `y = -h` facing up, less the light's own
+/// shadow (the segment from the image to a ceiling point crossing the real light).
+pub fn mirror_under_light() -> Scene {
+    let (a, h, le) = MIRROR_LIGHT;
+    let (c, hc) = MIRROR_CEILING;
+    let quad = |o: Vec3, u: Vec3, v: Vec3| Shape::Quad(Quad::new(o, u, v).expect("valid quad"));
+    let mirror = Material::new(
+        "mirror",
+        Rgb::ZERO,
+        Rgb::ONE,
+        Rgb::ZERO,
+        0.0,
+        1.0,
+        Rgb::ZERO,
+    )
+    .expect("valid mirror");
+    let light = Material::emitter("light", Rgb::splat(le)).expect("valid light");
+    let ceiling = Material::diffuse("ceiling", Rgb::ZERO).expect("valid ceiling");
+    let object = |shape, m: u32, name: &str| Object {
+        shape,
+        material: MaterialId(m),
+        name: Some(name.into()),
+    };
+    Scene {
+        camera: camera(
+            Vec3::new(0.0, 1.5, -6.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            50.0,
+            64,
+        ),
+        materials: vec![mirror, light, ceiling],
+        objects: vec![
+            // u x v = +y (up), -y (down).
+            object(
+                quad(Vec3::new(-10.0, 0.0, -10.0), Vec3::Z * 20.0, Vec3::X * 20.0),
+                0,
+                "mirror",
+            ),
+            object(
+                quad(
+                    Vec3::new(-a, h, -a),
+                    Vec3::X * (2.0 * a),
+                    Vec3::Z * (2.0 * a),
+                ),
+                1,
+                "light",
+            ),
+            object(
+                quad(
+                    Vec3::new(-c, hc, -c),
+                    Vec3::X * (2.0 * c),
+                    Vec3::Z * (2.0 * c),
+                ),
+                2,
+                "ceiling",
+            ),
+        ],
+        warnings: vec![],
+    }
+}
+
 /// Heights and radii of the lights of [`two_disc_lights`].
 pub const TWO_DISC_LIGHTS: [(Vec3, f32, f32); 3] = [
     // (centre, radius, radiance): facing down.
