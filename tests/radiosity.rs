@@ -28,6 +28,7 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
         phi_ct: 2e-6,
         particle_passes: 4,
         uneven_split: true,
+        smoothing: 1,
         seed: 7,
     }
 }

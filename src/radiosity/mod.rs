@@ -12,7 +12,8 @@
 //! - [`links`]: links and their blocker lists;
 //! - [`particles`]: particles along links to non-diffuse receivers (the paper's §3.2);
 //! - [`solver`]: refine, gather, particles, placement, push-pull, statistics;
-//! - [`snapshot`]: the immutable solution a display thread reads.
+//! - [`snapshot`]: the immutable solution a display thread reads;
+//! - [`reconstruct`]: the snapshot's display grids, the smooth radiance the final render shows.
 //!
 //! Data flow: a [`Scene`](crate::scene::Scene) goes in; [`Snapshot`]s come out. Nothing here
 //! knows of cameras or pixels.
@@ -21,6 +22,7 @@ pub mod formfactor;
 pub mod hierarchy;
 pub mod links;
 pub mod particles;
+pub mod reconstruct;
 pub mod shaft;
 pub mod snapshot;
 pub mod solver;

@@ -4,10 +4,12 @@
 //! radiance per side: all a display thread needs to colour a diffuse point, and nothing of
 //! the solver's links or clusters. It is shared as `Arc<Snapshot>`; the solver publishes a
 //! new one into a [`SnapshotSlot`] (latest wins) without waiting for readers, and readers
-//! take the latest without waiting for the solver.
+//! take the latest without waiting for the solver. It also holds the display grids
+//! ([`Reconstruction`]) that smooth those leaves for the final render.
 
 use super::hierarchy::{Hierarchy, Kind, NodeId, Split};
-use crate::scene::ObjectId;
+use super::reconstruct::Reconstruction;
+use crate::scene::{ObjectId, Scene};
 use crate::Rgb;
 use glam::Vec2;
 use std::f32::consts::PI;
@@ -27,11 +29,20 @@ pub struct Snapshot {
     /// Index of every object's top node in `nodes`.
     roots: Vec<u32>,
     nodes: Vec<SnapNode>,
+    recon: Reconstruction,
 }
 
 impl Snapshot {
-    /// Copies the element trees of `h` with radiosities `b` (per node and side).
-    pub fn from_solution(epoch: u64, objects: usize, h: &Hierarchy, b: &[[Rgb; 2]]) -> Self {
+    /// Copies the element trees of `h` (over `scene`) with radiosities `b` (per node and
+    /// side), and builds the display grids with `passes` extra smoothing passes.
+    pub fn from_solution(
+        epoch: u64,
+        scene: &Scene,
+        h: &Hierarchy,
+        b: &[[Rgb; 2]],
+        passes: u32,
+    ) -> Self {
+        let objects = scene.objects.len();
         let mut nodes = Vec::with_capacity(h.len());
         let mut roots = Vec::with_capacity(objects);
         for o in 0..objects as u32 {
@@ -54,11 +65,55 @@ impl Snapshot {
                 }
             }
         }
-        Snapshot {
+        let mut snap = Snapshot {
             epoch,
             roots,
             nodes,
+            recon: Reconstruction::default(),
+        };
+        snap.recon = Reconstruction::build(scene, &snap, passes);
+        snap
+    }
+
+    /// The reconstructed (smooth) radiance leaving side `side` of object `obj` at `uv`:
+    /// bilinear over the leaf holding `uv`, between its corners' values.
+    pub fn smooth_radiance(&self, obj: ObjectId, side: usize, uv: Vec2) -> Rgb {
+        match self.leaf_at(obj, uv) {
+            Some((i, r)) => self.recon.at(i, r, side, uv),
+            None => Rgb::ZERO,
         }
+    }
+
+    /// The display grids.
+    pub fn reconstruction(&self) -> &Reconstruction {
+        &self.recon
+    }
+
+    /// How many times the finest leaf of object `obj` was split in u and in v: its display
+    /// grid has `2^u x 2^v` cells at most.
+    pub fn finest_levels(&self, obj: ObjectId) -> (u32, u32) {
+        let Some(&root) = self.roots.get(obj.0 as usize) else {
+            return (0, 0);
+        };
+        let (mut lu, mut lv) = (0u32, 0u32);
+        let mut stack = vec![(root as usize, 0u32, 0u32)];
+        while let Some((i, du, dv)) = stack.pop() {
+            let n = &self.nodes[i];
+            let (cu, cv, k) = match n.split {
+                Split::None => {
+                    lu = lu.max(du);
+                    lv = lv.max(dv);
+                    continue;
+                }
+                Split::U => (1, 0, 2),
+                Split::V => (0, 1, 2),
+                Split::Both => (1, 1, 4),
+            };
+            for c in 0..k {
+                stack.push((n.first as usize + c, du + cu, dv + cv));
+            }
+        }
+        (lu, lv)
     }
 
     /// The epoch: 1 for the solver's first snapshot, increasing by one per snapshot.
@@ -84,9 +139,14 @@ impl Snapshot {
     /// Radiance leaving side `side` (0 front, 1 back) of object `obj` at `uv`: the constant
     /// value of the leaf element holding `uv` (radiosity / pi). Zero for an unknown object.
     pub fn radiance(&self, obj: ObjectId, side: usize, uv: Vec2) -> Rgb {
-        let Some(&root) = self.roots.get(obj.0 as usize) else {
-            return Rgb::ZERO;
-        };
+        self.leaf_at(obj, uv)
+            .map_or(Rgb::ZERO, |(i, _)| self.nodes[i].radiance[side & 1])
+    }
+
+    /// The leaf of object `obj` holding `uv`: its index and (u, v) rectangle
+    /// `[u0, u1, v0, v1]`.
+    pub(super) fn leaf_at(&self, obj: ObjectId, uv: Vec2) -> Option<(usize, [f32; 4])> {
+        let &root = self.roots.get(obj.0 as usize)?;
         let mut i = root as usize;
         let [mut u0, mut u1, mut v0, mut v1] = [0.0f32, 1.0, 0.0, 1.0];
         loop {
@@ -94,7 +154,7 @@ impl Snapshot {
             let (um, vm) = (0.5 * (u0 + u1), 0.5 * (v0 + v1));
             let (hi_u, hi_v) = (uv.x >= um, uv.y >= vm);
             let k = match n.split {
-                Split::None => return n.radiance[side & 1],
+                Split::None => return Some((i, [u0, u1, v0, v1])),
                 Split::U => hi_u as u32,
                 Split::V => hi_v as u32,
                 Split::Both => hi_u as u32 + 2 * hi_v as u32,
@@ -107,6 +167,47 @@ impl Snapshot {
             }
             i = (n.first + k) as usize;
         }
+    }
+
+    /// Every leaf of object `obj`: index and (u, v) rectangle.
+    pub(super) fn leaves(&self, obj: ObjectId) -> Vec<(usize, [f32; 4])> {
+        let mut out = Vec::new();
+        let Some(&root) = self.roots.get(obj.0 as usize) else {
+            return out;
+        };
+        let mut stack = vec![(root as usize, [0.0f32, 1.0, 0.0, 1.0])];
+        while let Some((i, r)) = stack.pop() {
+            let n = &self.nodes[i];
+            let (um, vm) = (0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3]));
+            let kids: Vec<[f32; 4]> = match n.split {
+                Split::None => {
+                    out.push((i, r));
+                    continue;
+                }
+                Split::U => vec![[r[0], um, r[2], r[3]], [um, r[1], r[2], r[3]]],
+                Split::V => vec![[r[0], r[1], r[2], vm], [r[0], r[1], vm, r[3]]],
+                Split::Both => vec![
+                    [r[0], um, r[2], vm],
+                    [um, r[1], r[2], vm],
+                    [r[0], um, vm, r[3]],
+                    [um, r[1], vm, r[3]],
+                ],
+            };
+            for (k, kr) in kids.into_iter().enumerate() {
+                stack.push((n.first as usize + k, kr));
+            }
+        }
+        out
+    }
+
+    /// The flat radiance of node `i` (a leaf index from [`Snapshot::leaf_at`]).
+    pub(super) fn node_radiance(&self, i: usize) -> [Rgb; 2] {
+        self.nodes[i].radiance
+    }
+
+    /// Nodes stored (the size of per-node arrays).
+    pub(super) fn node_count(&self) -> usize {
+        self.nodes.len()
     }
 }
 

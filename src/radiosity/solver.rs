@@ -77,6 +77,8 @@ pub struct SolverParams {
     /// children beyond noise, not only where the spread-factor rule (eq. 1) finds them
     /// concentrated.
     pub uneven_split: bool,
+    /// Extra smoothing passes of the snapshots' display grids.
+    pub smoothing: u32,
     /// Seed of the visibility rays and particles.
     pub seed: u64,
 }
@@ -97,29 +99,66 @@ impl Quality {
     /// The settings of a preset for a scene (the minimum area scales with the scene's
     /// total surface area).
     pub fn params(self, scene: &Scene) -> SolverParams {
-        let total: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
-        let (eps, area_frac, k, rays, phi_ct) = match self {
-            Quality::Draft => (2e-3, 2e-3, 2, 4, 1e-5),
-            Quality::Default => (4e-4, 4e-4, 3, 8, 2e-6),
-            Quality::High => (1e-4, 1e-4, 4, 16, 5e-7),
+        let rung = match self {
+            Quality::Draft => 1,
+            Quality::Default => 3,
+            Quality::High => 5,
         };
-        SolverParams {
-            eps,
-            min_area: (total * area_frac) as f32,
-            quadrature: Quadrature {
-                element: k,
-                cluster: 2,
-            },
-            visibility_rays: rays,
-            tolerance: 1e-3,
-            max_iterations: 100,
-            multigrid_levels: 2,
-            misfit: MISFIT_FACTOR,
-            phi_ct,
-            particle_passes: PARTICLE_PASSES,
-            uneven_split: true,
-            seed: 1,
-        }
+        ladder_params(scene, LADDER[rung])
+    }
+
+    /// The quality ladder of `bench-error`, coarse to fine: the three presets (rungs 1, 3
+    /// and 5) and the settings between and below them, named.
+    pub fn ladder(scene: &Scene) -> Vec<(String, SolverParams)> {
+        LADDER
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let name = match i {
+                    1 => "draft".to_string(),
+                    3 => "default".to_string(),
+                    5 => "high".to_string(),
+                    _ => format!("rung {i}"),
+                };
+                (name, ladder_params(scene, *r))
+            })
+            .collect()
+    }
+}
+
+/// One rung of the quality ladder: eps, minimum area as a fraction of the scene's surface
+/// area, quadrature points per axis, visibility rays, phi_ct.
+type Rung = (f32, f64, usize, u32, f32);
+
+/// The ladder, coarse to fine; rungs 1, 3 and 5 are the presets.
+const LADDER: [Rung; 6] = [
+    (8e-3, 8e-3, 2, 4, 4e-5),
+    (2e-3, 2e-3, 2, 4, 1e-5),
+    (1e-3, 1e-3, 3, 8, 5e-6),
+    (4e-4, 4e-4, 3, 8, 2e-6),
+    (2e-4, 2e-4, 4, 16, 1e-6),
+    (1e-4, 1e-4, 4, 16, 5e-7),
+];
+
+fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> SolverParams {
+    let total: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
+    SolverParams {
+        eps,
+        min_area: (total * area_frac) as f32,
+        quadrature: Quadrature {
+            element: k,
+            cluster: 2,
+        },
+        visibility_rays: rays,
+        tolerance: 1e-3,
+        max_iterations: 100,
+        multigrid_levels: 2,
+        misfit: MISFIT_FACTOR,
+        phi_ct,
+        particle_passes: PARTICLE_PASSES,
+        uneven_split: true,
+        smoothing: 1,
+        seed: 1,
     }
 }
 
@@ -1542,7 +1581,13 @@ impl<'a> Solver<'a> {
     /// An immutable copy of the current solution for display threads; bumps the epoch.
     pub fn snapshot(&mut self) -> Snapshot {
         self.epoch += 1;
-        Snapshot::from_solution(self.epoch, self.scene.objects.len(), &self.h, &self.b)
+        Snapshot::from_solution(
+            self.epoch,
+            self.scene,
+            &self.h,
+            &self.b,
+            self.params.smoothing,
+        )
     }
 
     /// Area-weighted mean irradiance of an object's leaves, per side.
