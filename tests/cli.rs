@@ -224,7 +224,79 @@ fn solve_prints_statistics_and_writes_json() {
 }
 
 #[test]
-fn render_flat_writes_a_finite_image_and_refuses_without_flat() {
+fn render_final_and_bench_error_run_end_to_end() {
+    let png = tmp("final.png");
+    let stats = tmp("final.json");
+    let out = radcast(&[
+        "render",
+        "scenes/cornell-glass.toml",
+        "--quality",
+        "draft",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "-o",
+        png.to_str().unwrap(),
+        "--stats",
+        stats.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("of pixels traced"),
+        "{}",
+        text(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    let f = v["fraction_traced"].as_f64().unwrap();
+    assert!(f > 0.0 && f < 1.0, "{f}");
+
+    let reference = tmp("furnace-ref.exr");
+    let out = radcast(&[
+        "reference",
+        "scenes/furnace.toml",
+        "--spp",
+        "4",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "-o",
+        reference.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (csv, plot) = (tmp("bench.csv"), tmp("bench.png"));
+    let out = radcast(&[
+        "bench-error",
+        "scenes/furnace.toml",
+        "--ref",
+        reference.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let table = text(&out.stdout);
+    assert!(
+        table.contains("| radcast | default") && table.contains("| path tracer |"),
+        "{table}"
+    );
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(rows.lines().count(), 1 + 12, "{rows}");
+    assert!(image::open(&plot).is_ok());
+    // A missing reference is a clear error, not a panic.
+    let out = radcast(&["bench-error", "scenes/furnace.toml", "--ref", "no/such.exr"]);
+    assert!(!out.status.success());
+    assert!(
+        !text(&out.stderr).contains("panicked"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+#[test]
+fn render_flat_writes_a_finite_image() {
     let exr = tmp("flat.exr");
     let out = radcast(&[
         "render",
@@ -244,14 +316,6 @@ fn render_flat_writes_a_finite_image_and_refuses_without_flat() {
     assert_eq!((img.width, img.height), (32, 32));
     assert!(img.is_finite());
     assert!(img.mean().max_element() > 0.0);
-
-    let out = radcast(&["render", "scenes/cornell.toml", "-o", exr.to_str().unwrap()]);
-    assert!(!out.status.success());
-    assert!(
-        text(&out.stderr).contains("--flat"),
-        "{}",
-        text(&out.stderr)
-    );
 }
 
 #[test]

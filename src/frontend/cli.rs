@@ -41,14 +41,16 @@ pub enum Command {
         #[arg(long)]
         stats: Option<PathBuf>,
     },
-    /// Render an image from the radiosity solution.
+    /// Render the final image: the reconstructed radiosity plus ray-traced specular paths
+    /// (or, with --flat, the per-element radiosity alone).
     Render {
         /// Scene file (.toml or .mgf).
         scene: PathBuf,
         /// Output image (.exr linear, .png sRGB).
         #[arg(short, long)]
         output: PathBuf,
-        /// Eye rays look up the radiosity snapshot only (no specular paths).
+        /// Eye rays look up the radiosity snapshot only: each element's constant radiance, no
+        /// reconstruction, no specular paths (for debugging the solver).
         #[arg(long)]
         flat: bool,
         /// Solver settings.
@@ -69,6 +71,33 @@ pub enum Command {
         /// Write the solver statistics and render time as JSON.
         #[arg(long)]
         stats: Option<PathBuf>,
+    },
+    /// Run time against error: a ladder of quality settings, each solved and rendered and
+    /// compared with a reference image, and the reference path tracer at matched times.
+    BenchError {
+        /// Scene file (.toml or .mgf).
+        scene: PathBuf,
+        /// Reference image (.exr); the renders take its size.
+        #[arg(long = "ref")]
+        reference: PathBuf,
+        /// Write the table as CSV.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Draw the time/error curves (log-log) as a PNG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Compare flat renders (against a `reference --flat` image) instead of final ones.
+        #[arg(long)]
+        flat: bool,
+        /// Eye rays per pixel along each axis.
+        #[arg(long, default_value_t = 2)]
+        strata: u32,
+        /// Skip the path tracer at matched times.
+        #[arg(long)]
+        no_path_tracer: bool,
+        /// Write each rung's image into this directory.
+        #[arg(long)]
+        images: Option<PathBuf>,
     },
     /// Compare a test image against a reference: RMSE, relMSE, mean ratio per channel.
     Compare {
@@ -140,4 +169,7 @@ pub struct SolverArgs {
     /// (overrides the preset).
     #[arg(long)]
     pub particle_passes: Option<u32>,
+    /// Extra smoothing passes of the display grids (default 1).
+    #[arg(long)]
+    pub smooth: Option<u32>,
 }

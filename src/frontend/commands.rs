@@ -1,8 +1,9 @@
 //! What each subcommand does.
 use super::cli::{Cli, Command, ReferenceArgs, SolverArgs};
 use crate::accel::Accel;
-use crate::imaging::{check_output_path, compare, read_image, write_image};
-use crate::radiosity::{SolveStats, Solver, SolverParams};
+use crate::imaging::{check_output_path, compare, plot, read_image, write_image, Image};
+use crate::radiosity::{Quality, SolveStats, Solver, SolverParams};
+use crate::render::full::{self, FullParams, FullStats};
 use crate::render::lighttrace::{self, LightTraceParams};
 use crate::render::reference::{self, ReferenceParams};
 use crate::render::{flat, CameraRig};
@@ -51,6 +52,25 @@ pub fn run(cli: Cli) -> Result<()> {
             (width, height),
             exposure,
             stats.as_deref(),
+        ),
+        Command::BenchError {
+            scene,
+            reference,
+            csv,
+            plot,
+            flat,
+            strata,
+            no_path_tracer,
+            images,
+        } => bench_error_cmd(
+            &scene,
+            &reference,
+            csv.as_deref(),
+            plot.as_deref(),
+            flat,
+            strata,
+            !no_path_tracer,
+            images.as_deref(),
         ),
         Command::Compare {
             reference,
@@ -322,15 +342,28 @@ fn solver_params(scene: &Scene, a: &SolverArgs) -> Result<SolverParams> {
         }
         p.particle_passes = n;
     }
+    if let Some(n) = a.smooth {
+        if n > 64 {
+            bail!("--smooth must be at most 64 (got {n})");
+        }
+        p.smoothing = n;
+    }
     Ok(p)
 }
 
 /// Solves `scene` to convergence, reporting progress on stderr.
 fn run_solver<'a>(scene: &'a Scene, params: SolverParams) -> Result<Solver<'a>> {
+    solve_quietly(scene, params, false)
+}
+
+fn solve_quietly<'a>(scene: &'a Scene, params: SolverParams, quiet: bool) -> Result<Solver<'a>> {
     let Some(mut solver) = Solver::new(scene, params) else {
         bail!("the scene has no objects: nothing to solve");
     };
     solver.solve(|s| {
+        if quiet {
+            return;
+        }
         let st = s.stats();
         eprintln!(
             "solve: iteration {:>3}  links {:>8}  change {:.2e}",
@@ -340,6 +373,51 @@ fn run_solver<'a>(scene: &'a Scene, params: SolverParams) -> Result<Solver<'a>> 
         );
     });
     Ok(solver)
+}
+
+/// What one solve and render produced.
+struct Rendered<'a> {
+    solver: Solver<'a>,
+    image: Image,
+    solve_s: f64,
+    render_s: f64,
+    full: Option<FullStats>,
+}
+
+/// The pipeline `render` and `bench-error` share: solve, snapshot (with its display grids),
+/// then the final render (or the flat one).
+fn solve_and_render<'a>(
+    scene: &'a Scene,
+    accel: &Accel,
+    params: SolverParams,
+    flat_only: bool,
+    strata: u32,
+    (w, h): (u32, u32),
+    quiet: bool,
+) -> Result<Rendered<'a>> {
+    let t0 = Instant::now();
+    let mut solver = solve_quietly(scene, params, quiet)?;
+    let snapshot = solver.snapshot();
+    let solve_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let (image, full) = if flat_only {
+        (flat::render(accel, &snapshot, &rig, strata), None)
+    } else {
+        let p = FullParams {
+            strata,
+            ..Default::default()
+        };
+        let (img, st) = full::render(scene, accel, &snapshot, &rig, p);
+        (img, Some(st))
+    };
+    Ok(Rendered {
+        solver,
+        image,
+        solve_s,
+        render_s: t1.elapsed().as_secs_f64(),
+        full,
+    })
 }
 
 fn print_solve_stats(st: &SolveStats) {
@@ -454,12 +532,6 @@ fn render_cmd(
     exposure: Option<f32>,
     stats_path: Option<&Path>,
 ) -> Result<()> {
-    if !flat_only {
-        bail!(
-            "only the flat render (--flat) exists so far: the final render with specular \
-             paths is not built yet"
-        );
-    }
     if strata == 0 || strata > 16 {
         bail!("--strata must be between 1 and 16 (got {strata})");
     }
@@ -468,31 +540,178 @@ fn render_cmd(
     let (w, h) = image_size(&scene, size.0, size.1)?;
     let exposure = display_exposure(&scene, exposure)?;
     let params = solver_params(&scene, args)?;
-    let t0 = Instant::now();
-    let mut solver = run_solver(&scene, params)?;
-    let snapshot = solver.snapshot();
-    let solve_s = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
     let accel = Accel::build(&scene);
-    let rig = CameraRig::new(&scene.camera, w, h);
-    let img = flat::render(&accel, &snapshot, &rig, strata);
-    let render_s = t1.elapsed().as_secs_f64();
-    write_image(&img, output, exposure)?;
+    let r = solve_and_render(&scene, &accel, params, flat_only, strata, (w, h), false)?;
+    write_image(&r.image, output, exposure)?;
+    let kind = if flat_only { "flat" } else { "final" };
+    let traced = r.full.map_or(String::new(), |f| {
+        format!(
+            ", {:.1}% of pixels traced ({} specular rays)",
+            100.0 * f.fraction_traced(),
+            f.secondary_rays
+        )
+    });
     eprintln!(
-        "render: flat {w}x{h}, solve {solve_s:.3} s + render {render_s:.3} s -> {}",
+        "render: {kind} {w}x{h}, solve {:.3} s + render {:.3} s{traced} -> {}",
+        r.solve_s,
+        r.render_s,
         output.display()
     );
     if let Some(sp) = stats_path {
-        write_json(
-            sp,
-            &solve_json(
-                path,
-                args,
-                params,
-                solver.stats(),
-                Some((solve_s, render_s)),
-            ),
-        )?;
+        let mut v = solve_json(
+            path,
+            args,
+            params,
+            r.solver.stats(),
+            Some((r.solve_s, r.render_s)),
+        );
+        if let Some(f) = r.full {
+            v["render"] = json!(f);
+            v["fraction_traced"] = json!(f.fraction_traced());
+        }
+        write_json(sp, &v)?;
+    }
+    Ok(())
+}
+
+/// One row of `bench-error`.
+#[derive(serde::Serialize)]
+struct ErrorRow {
+    method: String,
+    setting: String,
+    seconds: f64,
+    rel_mse: f64,
+    rmse: f64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn bench_error_cmd(
+    path: &Path,
+    reference: &Path,
+    csv: Option<&Path>,
+    plot_path: Option<&Path>,
+    flat_only: bool,
+    strata: u32,
+    with_path_tracer: bool,
+    images: Option<&Path>,
+) -> Result<()> {
+    if strata == 0 || strata > 16 {
+        bail!("--strata must be between 1 and 16 (got {strata})");
+    }
+    if let Some(p) = plot_path {
+        check_output_path(p)?;
+    }
+    let scene = load(path)?;
+    let refimg = read_image(reference)?;
+    let size = (refimg.width, refimg.height);
+    if let Some(dir) = images {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let accel = Accel::build(&scene);
+    let mut rows = Vec::new();
+    let measure = |img: &Image| -> Result<(f64, f64)> {
+        let c = compare(&refimg, img).context("image sizes differ")?;
+        Ok((c.rel_mse, c.rmse))
+    };
+    println!("| method | setting | seconds | relMSE | RMSE |");
+    println!("|---|---|---|---|---|");
+    let print = |r: &ErrorRow| {
+        println!(
+            "| {} | {} | {:.3} | {:.3e} | {:.3e} |",
+            r.method, r.setting, r.seconds, r.rel_mse, r.rmse
+        );
+    };
+    for (name, params) in Quality::ladder(&scene) {
+        let t = Instant::now();
+        let r = solve_and_render(&scene, &accel, params, flat_only, strata, size, true)?;
+        let seconds = t.elapsed().as_secs_f64();
+        let (rel_mse, rmse) = measure(&r.image)?;
+        if let Some(dir) = images {
+            let file = dir.join(format!("radcast-{}.png", name.replace(' ', "-")));
+            write_image(&r.image, &file, scene.camera.exposure)?;
+        }
+        let row = ErrorRow {
+            method: "radcast".into(),
+            setting: format!("{name} (eps {:e}, phi_ct {:e})", params.eps, params.phi_ct),
+            seconds,
+            rel_mse,
+            rmse,
+        };
+        print(&row);
+        rows.push(row);
+    }
+    if with_path_tracer {
+        // Calibrate one sample per pixel, then match each rung's time.
+        let t = Instant::now();
+        let one = ReferenceParams {
+            spp: 1,
+            ..Default::default()
+        };
+        let _ = reference::render(&scene, &accel, size.0, size.1, one);
+        let per_spp = t.elapsed().as_secs_f64().max(1e-4);
+        let times: Vec<f64> = rows.iter().map(|r| r.seconds).collect();
+        for target in times {
+            let spp = ((target / per_spp).round() as u32).clamp(1, 1 << 16);
+            let t = Instant::now();
+            let p = ReferenceParams {
+                spp,
+                seed: 1,
+                ..Default::default()
+            };
+            let (img, _) = reference::render(&scene, &accel, size.0, size.1, p);
+            let seconds = t.elapsed().as_secs_f64();
+            let (rel_mse, rmse) = measure(&img)?;
+            let row = ErrorRow {
+                method: "path tracer".into(),
+                setting: format!("{spp} spp"),
+                seconds,
+                rel_mse,
+                rmse,
+            };
+            print(&row);
+            rows.push(row);
+        }
+    }
+    if let Some(p) = csv {
+        let mut out = String::from("method,setting,seconds,rel_mse,rmse\n");
+        for r in &rows {
+            out += &format!(
+                "{},\"{}\",{},{},{}\n",
+                r.method, r.setting, r.seconds, r.rel_mse, r.rmse
+            );
+        }
+        std::fs::write(p, out).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = plot_path {
+        let series = |m: &str, color: [u8; 3]| plot::Series {
+            name: if m == "radcast" {
+                "radcast"
+            } else {
+                "path tracer"
+            },
+            color,
+            points: rows
+                .iter()
+                .filter(|r| r.method == m)
+                .map(|r| (r.seconds, r.rel_mse))
+                .collect(),
+        };
+        let title = format!(
+            "{}: relmse against time",
+            path.file_stem()
+                .map_or("scene".into(), |s| s.to_string_lossy())
+        );
+        let img = plot::loglog(
+            &[
+                series("radcast", [200, 40, 40]),
+                series("path tracer", [40, 80, 200]),
+            ],
+            &title,
+            "seconds",
+            "relmse",
+        );
+        img.save(p)
+            .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())
 }

@@ -1,4 +1,5 @@
-//! Float images, their files, and the error metrics every comparison in radcast uses.
+//! Float images, their files, the error metrics every comparison in radcast uses, and
+//! log-log plots of them ([`plot`]).
 //!
 //! Images are linear RGB, row 0 at the top. Files are chosen by extension: `.exr` stores the
 //! linear floats as they are; `.png` stores `exposure`-scaled values through the sRGB curve,
@@ -6,6 +7,7 @@
 
 mod io;
 mod metrics;
+pub mod plot;
 
 pub use io::{check_output_path, read_image, write_image, ImageError};
 pub use metrics::{compare, Comparison};

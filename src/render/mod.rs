@@ -7,6 +7,7 @@
 
 mod camera;
 pub mod flat;
+pub mod full;
 pub mod lighttrace;
 pub mod reference;
 
