@@ -28,7 +28,7 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
         phi_ct: 2e-6,
         particle_passes: 4,
         uneven_split: true,
-        smoothing: 1,
+        smoothing: 0,
         seed: 7,
     }
 }

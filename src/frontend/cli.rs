@@ -56,8 +56,9 @@ pub enum Command {
         /// Solver settings.
         #[command(flatten)]
         solver: SolverArgs,
-        /// Eye rays per pixel along each axis (k x k per pixel).
-        #[arg(long, default_value_t = 2)]
+        /// Eye rays per pixel along each axis (k x k per pixel; 4 x 4 keeps the edges of bright
+        /// lights from dominating the RMSE: on the Cornell box 0.062 at 2 x 2, 0.039 at 4 x 4).
+        #[arg(long, default_value_t = 4)]
         strata: u32,
         /// Image width (default: the scene camera's).
         #[arg(long)]
@@ -90,7 +91,7 @@ pub enum Command {
         #[arg(long)]
         flat: bool,
         /// Eye rays per pixel along each axis.
-        #[arg(long, default_value_t = 2)]
+        #[arg(long, default_value_t = 4)]
         strata: u32,
         /// Skip the path tracer at matched times.
         #[arg(long)]
@@ -141,9 +142,14 @@ pub struct ReferenceArgs {
     /// diffuse reflection at the first hit, caustics included, by light tracing.
     #[arg(long)]
     pub flat: bool,
-    /// Photons for --flat.
+    /// Photons for --flat and --composite.
     #[arg(long, default_value_t = 20_000_000)]
     pub photons: u64,
+    /// The final render's ground truth for caustic scenes: pixels whose centre ray first
+    /// meets a purely diffuse surface take the light tracer's value (what a path tracer
+    /// finds only by chance there), the others the path tracer's.
+    #[arg(long, conflicts_with = "flat")]
+    pub composite: bool,
 }
 
 /// Settings of the radiosity solver shared by the commands that solve.
@@ -169,7 +175,8 @@ pub struct SolverArgs {
     /// (overrides the preset).
     #[arg(long)]
     pub particle_passes: Option<u32>,
-    /// Extra smoothing passes of the display grids (default 1).
+    /// Extra smoothing passes of the display grids (default 0: on the Cornell box each pass
+    /// raised the relMSE, 3.0e-3 to 4.1e-3 to 5.1e-3).
     #[arg(long)]
     pub smooth: Option<u32>,
 }

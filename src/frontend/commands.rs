@@ -1,7 +1,9 @@
 //! What each subcommand does.
 use super::cli::{Cli, Command, ReferenceArgs, SolverArgs};
 use crate::accel::Accel;
-use crate::imaging::{check_output_path, compare, plot, read_image, write_image, Image};
+use crate::imaging::{
+    check_output_path, compare, compare_where, plot, read_image, write_image, Image,
+};
 use crate::radiosity::{Quality, SolveStats, Solver, SolverParams};
 use crate::render::full::{self, FullParams, FullStats};
 use crate::render::lighttrace::{self, LightTraceParams};
@@ -235,14 +237,17 @@ fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
     let t1 = Instant::now();
     // Throughput, for the path tracer.
     let mut rates = (None, None);
-    let (img, stats, summary) = if a.flat {
-        let rig = CameraRig::new(&scene.camera, w, h);
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let light_trace = || {
         let params = LightTraceParams {
             photons: a.photons,
             seed: a.seed,
             ..Default::default()
         };
-        let (img, st) = lighttrace::render(&scene, &accel, &rig, params);
+        lighttrace::render(&scene, &accel, &rig, params)
+    };
+    let (img, stats, summary) = if a.flat {
+        let (img, st) = light_trace();
         if st.dropped > 0 {
             eprintln!(
                 "radcast: warning: {} non-finite splats were dropped",
@@ -264,7 +269,18 @@ fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
             seed: a.seed,
             ..Default::default()
         };
-        let (img, st) = reference::render(&scene, &accel, w, h, params);
+        let (mut img, st) = reference::render(&scene, &accel, w, h, params);
+        if a.composite {
+            let (flat_img, _) = light_trace();
+            let diffuse = diffuse_pixels(&scene, &accel, &rig);
+            for y in 0..h {
+                for x in 0..w {
+                    if diffuse[(y * w + x) as usize] {
+                        img.set(x, y, flat_img.get(x, y));
+                    }
+                }
+            }
+        }
         let render_s = t1.elapsed().as_secs_f64();
         if st.dropped_samples > 0 {
             eprintln!(
@@ -293,9 +309,15 @@ fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
         let v = json!({
             "scene": a.scene.display().to_string(),
             "width": w, "height": h, "seed": a.seed,
-            "method": if a.flat { "light tracer (flat)" } else { "path tracer" },
+            "method": if a.flat {
+                "light tracer (flat)"
+            } else if a.composite {
+                "path tracer, light tracer at diffuse pixels"
+            } else {
+                "path tracer"
+            },
             "spp": if a.flat { None } else { Some(a.spp) },
-            "photons": if a.flat { Some(a.photons) } else { None },
+            "photons": if a.flat || a.composite { Some(a.photons) } else { None },
             "threads": rayon::current_num_threads(),
             "bvh_build_seconds": build_s,
             "render_seconds": render_s,
@@ -574,6 +596,19 @@ fn render_cmd(
     Ok(())
 }
 
+/// Per pixel (row-major): the centre ray's first hit is a purely diffuse surface.
+fn diffuse_pixels(scene: &Scene, accel: &Accel, rig: &CameraRig) -> Vec<bool> {
+    (0..rig.height)
+        .flat_map(|y| (0..rig.width).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let ray = rig.ray(glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+            accel
+                .intersect(&ray, f32::INFINITY)
+                .is_some_and(|h| !scene.material_of(h.object).is_non_diffuse())
+        })
+        .collect()
+}
+
 /// One row of `bench-error`.
 #[derive(serde::Serialize)]
 struct ErrorRow {
@@ -582,6 +617,9 @@ struct ErrorRow {
     seconds: f64,
     rel_mse: f64,
     rmse: f64,
+    /// The same over the pixels whose centre ray first meets a diffuse surface (where a
+    /// `--composite` reference is converged; its other pixels carry the path tracer's noise).
+    diffuse_rel_mse: f64,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -608,24 +646,27 @@ fn bench_error_cmd(
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let accel = Accel::build(&scene);
+    let rig = CameraRig::new(&scene.camera, size.0, size.1);
+    let diffuse = diffuse_pixels(&scene, &accel, &rig);
     let mut rows = Vec::new();
-    let measure = |img: &Image| -> Result<(f64, f64)> {
+    let measure = |img: &Image| -> Result<(f64, f64, f64)> {
         let c = compare(&refimg, img).context("image sizes differ")?;
-        Ok((c.rel_mse, c.rmse))
+        let d = compare_where(&refimg, img, |i| diffuse[i]).map_or(f64::NAN, |d| d.rel_mse);
+        Ok((c.rel_mse, c.rmse, d))
     };
-    println!("| method | setting | seconds | relMSE | RMSE |");
-    println!("|---|---|---|---|---|");
+    println!("| method | setting | seconds | relMSE | RMSE | relMSE, diffuse pixels |");
+    println!("|---|---|---|---|---|---|");
     let print = |r: &ErrorRow| {
         println!(
-            "| {} | {} | {:.3} | {:.3e} | {:.3e} |",
-            r.method, r.setting, r.seconds, r.rel_mse, r.rmse
+            "| {} | {} | {:.3} | {:.3e} | {:.3e} | {:.3e} |",
+            r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.diffuse_rel_mse
         );
     };
     for (name, params) in Quality::ladder(&scene) {
         let t = Instant::now();
         let r = solve_and_render(&scene, &accel, params, flat_only, strata, size, true)?;
         let seconds = t.elapsed().as_secs_f64();
-        let (rel_mse, rmse) = measure(&r.image)?;
+        let (rel_mse, rmse, diffuse_rel_mse) = measure(&r.image)?;
         if let Some(dir) = images {
             let file = dir.join(format!("radcast-{}.png", name.replace(' ', "-")));
             write_image(&r.image, &file, scene.camera.exposure)?;
@@ -636,6 +677,7 @@ fn bench_error_cmd(
             seconds,
             rel_mse,
             rmse,
+            diffuse_rel_mse,
         };
         print(&row);
         rows.push(row);
@@ -660,42 +702,47 @@ fn bench_error_cmd(
             };
             let (img, _) = reference::render(&scene, &accel, size.0, size.1, p);
             let seconds = t.elapsed().as_secs_f64();
-            let (rel_mse, rmse) = measure(&img)?;
+            let (rel_mse, rmse, diffuse_rel_mse) = measure(&img)?;
             let row = ErrorRow {
                 method: "path tracer".into(),
                 setting: format!("{spp} spp"),
                 seconds,
                 rel_mse,
                 rmse,
+                diffuse_rel_mse,
             };
             print(&row);
             rows.push(row);
         }
     }
     if let Some(p) = csv {
-        let mut out = String::from("method,setting,seconds,rel_mse,rmse\n");
+        let mut out = String::from("method,setting,seconds,rel_mse,rmse,diffuse_rel_mse\n");
         for r in &rows {
             out += &format!(
-                "{},\"{}\",{},{},{}\n",
-                r.method, r.setting, r.seconds, r.rel_mse, r.rmse
+                "{},\"{}\",{},{},{},{}\n",
+                r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.diffuse_rel_mse
             );
         }
         std::fs::write(p, out).with_context(|| format!("writing {}", p.display()))?;
     }
     if let Some(p) = plot_path {
-        let series = |m: &str, color: [u8; 3]| plot::Series {
-            name: if m == "radcast" {
-                "radcast"
-            } else {
-                "path tracer"
-            },
-            color,
-            points: rows
-                .iter()
-                .filter(|r| r.method == m)
-                .map(|r| (r.seconds, r.rel_mse))
-                .collect(),
-        };
+        let series =
+            |m: &str, diffuse_only: bool, name: &'static str, color: [u8; 3]| plot::Series {
+                name,
+                color,
+                points: rows
+                    .iter()
+                    .filter(|r| r.method == m)
+                    .map(|r| {
+                        let e = if diffuse_only {
+                            r.diffuse_rel_mse
+                        } else {
+                            r.rel_mse
+                        };
+                        (r.seconds, e)
+                    })
+                    .collect(),
+            };
         let title = format!(
             "{}: relmse against time",
             path.file_stem()
@@ -703,8 +750,15 @@ fn bench_error_cmd(
         );
         let img = plot::loglog(
             &[
-                series("radcast", [200, 40, 40]),
-                series("path tracer", [40, 80, 200]),
+                series("radcast", false, "radcast", [200, 40, 40]),
+                series("path tracer", false, "path tracer", [40, 80, 200]),
+                series("radcast", true, "radcast, diffuse px", [240, 150, 150]),
+                series(
+                    "path tracer",
+                    true,
+                    "path tracer, diffuse px",
+                    [150, 180, 240],
+                ),
             ],
             &title,
             "seconds",

@@ -15,16 +15,29 @@ pub struct Comparison {
 
 /// Compares `test` against `reference`; `None` when the sizes differ.
 pub fn compare(reference: &Image, test: &Image) -> Option<Comparison> {
-    if (reference.width, reference.height) != (test.width, test.height)
-        || reference.pixels.is_empty()
-    {
+    compare_where(reference, test, |_| true)
+}
+
+/// [`compare`] over the pixels `keep(index)` selects (row-major index); `None` when the sizes
+/// differ or no pixel is kept.
+pub fn compare_where(
+    reference: &Image,
+    test: &Image,
+    keep: impl Fn(usize) -> bool,
+) -> Option<Comparison> {
+    if (reference.width, reference.height) != (test.width, test.height) {
         return None;
     }
     let mut se = 0.0f64;
     let mut rel = 0.0f64;
     let mut sum_ref = [0.0f64; 3];
     let mut sum_test = [0.0f64; 3];
-    for (r, t) in reference.pixels.iter().zip(&test.pixels) {
+    let mut kept = 0usize;
+    for (i, (r, t)) in reference.pixels.iter().zip(&test.pixels).enumerate() {
+        if !keep(i) {
+            continue;
+        }
+        kept += 1;
         for c in 0..3 {
             let (rv, tv) = (r[c] as f64, t[c] as f64);
             let d = tv - rv;
@@ -34,7 +47,10 @@ pub fn compare(reference: &Image, test: &Image) -> Option<Comparison> {
             sum_test[c] += tv;
         }
     }
-    let n = (reference.pixels.len() * 3) as f64;
+    if kept == 0 {
+        return None;
+    }
+    let n = (kept * 3) as f64;
     let ratio = |c: usize| {
         if sum_ref[c] > 0.0 {
             sum_test[c] / sum_ref[c]
@@ -69,5 +85,9 @@ mod tests {
         assert!((c.rel_mse - 0.5 / 1.01).abs() < 1e-12);
         assert!((c.mean_ratio[0] - 2.0).abs() < 1e-12);
         assert!(compare(&a, &Image::new(1, 2)).is_none());
+        // Only the second pixel: no difference there.
+        let d = compare_where(&a, &b, |i| i == 1).unwrap();
+        assert_eq!(d.rmse, 0.0);
+        assert!(compare_where(&a, &b, |_| false).is_none());
     }
 }

@@ -10,7 +10,7 @@ mod metrics;
 pub mod plot;
 
 pub use io::{check_output_path, read_image, write_image, ImageError};
-pub use metrics::{compare, Comparison};
+pub use metrics::{compare, compare_where, Comparison};
 
 use crate::Rgb;
 

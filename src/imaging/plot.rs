@@ -119,7 +119,7 @@ pub fn loglog(series: &[Series], title: &str, x_label: &str, y_label: &str) -> R
         x_label,
         black,
     );
-    text(&mut img, 6, TOP - 14, y_label, black);
+    text(&mut img, 6, 6, y_label, black);
     img
 }
 

@@ -157,7 +157,7 @@ fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> Solv
         phi_ct,
         particle_passes: PARTICLE_PASSES,
         uneven_split: true,
-        smoothing: 1,
+        smoothing: 0,
         seed: 1,
     }
 }

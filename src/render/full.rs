@@ -45,7 +45,7 @@ pub struct FullParams {
 impl Default for FullParams {
     fn default() -> Self {
         FullParams {
-            strata: 2,
+            strata: 4,
             max_depth: 8,
             glossy_samples: 4,
             min_throughput: 1e-3,
