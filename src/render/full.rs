@@ -13,13 +13,13 @@
 //! thread count.
 
 use super::CameraRig;
-use crate::accel::Accel;
+use crate::accel::{Accel, SceneHit};
 use crate::geometry::{offset_origin, Ray};
 use crate::imaging::Image;
 use crate::material::{fresnel_dielectric, reflect, refract, Material, TransportMode};
 use crate::radiosity::Snapshot;
 use crate::sampling::Rng;
-use crate::scene::Scene;
+use crate::scene::{ObjectId, Scene};
 use crate::Rgb;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -124,6 +124,71 @@ pub fn render(
     (Image::from_rows(rig.width, out), stats)
 }
 
+/// The first surface an eye ray met, as the render cache keeps it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FirstHit {
+    /// Position.
+    pub point: Vec3,
+    /// Object.
+    pub object: ObjectId,
+    /// Surface parameters.
+    pub uv: Vec2,
+    /// Side seen (0 front, 1 back).
+    pub side: u8,
+    /// The colour depends on the view (the surface has specular, glossy or transmissive
+    /// lobes): a new snapshot or a camera move needs a new ray, not a lookup.
+    pub view_dependent: bool,
+}
+
+/// Shades single eye rays as the final render does, for callers that keep the result (the
+/// render cache).
+pub struct Shader<'a> {
+    tracer: PathTracer<'a>,
+}
+
+impl<'a> Shader<'a> {
+    /// A shader of `snapshot` over `scene`.
+    pub fn new(
+        scene: &'a Scene,
+        accel: &'a Accel,
+        snapshot: &'a Snapshot,
+        params: FullParams,
+    ) -> Self {
+        Shader {
+            tracer: PathTracer {
+                scene,
+                accel,
+                snapshot,
+                params,
+            },
+        }
+    }
+
+    /// The radiance along `ray` and the first surface it met (`None`: it left the scene).
+    pub fn shade(&self, ray: Ray, rng: &mut Rng, st: &mut FullStats) -> (Rgb, Option<FirstHit>) {
+        let t = &self.tracer;
+        st.eye_rays += 1;
+        let Some(hit) = t.accel.intersect(&ray, f32::INFINITY) else {
+            return (Rgb::ZERO, None);
+        };
+        let c = t.shade_hit(&ray, &hit, 0, Rgb::ONE, rng, st);
+        let c = if c.is_finite() {
+            c
+        } else {
+            st.dropped += 1;
+            Rgb::ZERO
+        };
+        let first = FirstHit {
+            point: hit.hit.point,
+            object: hit.object,
+            uv: hit.hit.uv,
+            side: (hit.hit.normal.dot(ray.dir) > 0.0) as u8,
+            view_dependent: t.scene.material_of(hit.object).is_non_diffuse(),
+        };
+        (c, Some(first))
+    }
+}
+
 struct PathTracer<'a> {
     scene: &'a Scene,
     accel: &'a Accel,
@@ -163,9 +228,22 @@ impl PathTracer<'_> {
     /// Radiance arriving along `ray`; `depth` specular bounces so far, `thr` the path's
     /// throughput (to drop faint branches).
     fn radiance(&self, ray: Ray, depth: u32, thr: Rgb, rng: &mut Rng, st: &mut FullStats) -> Rgb {
-        let Some(hit) = self.accel.intersect(&ray, f32::INFINITY) else {
-            return Rgb::ZERO;
-        };
+        match self.accel.intersect(&ray, f32::INFINITY) {
+            Some(hit) => self.shade_hit(&ray, &hit, depth, thr, rng, st),
+            None => Rgb::ZERO,
+        }
+    }
+
+    /// Radiance leaving `hit` back along `ray`.
+    fn shade_hit(
+        &self,
+        ray: &Ray,
+        hit: &SceneHit,
+        depth: u32,
+        thr: Rgb,
+        rng: &mut Rng,
+        st: &mut FullStats,
+    ) -> Rgb {
         let h = hit.hit;
         let wo = -ray.dir;
         let side = (h.normal.dot(wo) < 0.0) as usize;
