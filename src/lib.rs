@@ -26,6 +26,7 @@ pub mod lights;
 pub mod material;
 pub mod radiosity;
 pub mod render;
+pub mod rendercache;
 pub mod sampling;
 pub mod scene;
 

@@ -1,0 +1,154 @@
+//! The render cache (issue 6, in progress): reprojection, culling, filling, convergence.
+
+use radcast::accel::Accel;
+use radcast::imaging::{compare, Image};
+use radcast::radiosity::{Quality, Solver};
+use radcast::render::full::{self, FullParams, Shader};
+use radcast::render::CameraRig;
+use radcast::rendercache::{RenderCache, Stage};
+use radcast::scene::Scene;
+use std::path::Path;
+
+fn to_image(w: u32, px: Vec<radcast::Rgb>) -> Image {
+    let rows = px.chunks(w as usize).map(|r| r.to_vec()).collect();
+    Image::from_rows(w, rows)
+}
+
+/// A static camera over a converged solution: once every pixel holds fresh samples, the
+/// cache shows the final render.
+#[test]
+fn a_static_camera_converges_to_the_final_render() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
+    let scene = Scene::load(&path).expect("bundled scene loads");
+    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+    s.solve(|_| {});
+    let snap = s.snapshot();
+    let accel = Accel::build(&scene);
+    let (w, h) = (64, 64);
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let mut cache = RenderCache::new(w, h, 3);
+    let mut last = None;
+    for _ in 0..200 {
+        let st = cache.frame(&rig, &rig, &snap, &shader, (w * h / 8) as usize, false);
+        last = Some(st);
+    }
+    let img = to_image(w, cache.image(Stage::Final));
+    let (want, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
+    let c = compare(&want, &img).expect("same size");
+    // Measured 1.2e-4 after 200 frames at a budget of 1/8 of the pixels.
+    assert!(c.rel_mse < 1e-3, "relMSE {:.2e}", c.rel_mse);
+    let last = last.expect("frames ran");
+    assert!(last.fresh > 0.9, "{last:?}");
+}
+
+/// A dark near wall in front of a bright far wall, the camera moving towards them: points of
+/// the far wall must not show through the gaps opening between the near wall's points (the
+/// depth cull; without it this scene leaks), and the same inputs give the same frames.
+#[test]
+fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
+    use glam::Vec3;
+    use radcast::geometry::{Quad, Shape};
+    use radcast::material::Material;
+    use radcast::scene::{Camera, MaterialId, Object};
+    use radcast::Rgb;
+    let quad = |o: Vec3, u: Vec3, v: Vec3| Shape::Quad(Quad::new(o, u, v).expect("quad"));
+    let scene = Scene {
+        camera: Camera {
+            eye: Vec3::new(-1.0, 0.0, 0.0),
+            target: Vec3::new(-1.0, 0.0, 1.0),
+            up: Vec3::Y,
+            vfov: 60.0,
+            width: 48,
+            height: 48,
+            exposure: 1.0,
+        },
+        materials: vec![
+            Material::emitter("bright", Rgb::splat(10.0)).expect("valid"),
+            Material::diffuse("dark", Rgb::ZERO).expect("valid"),
+        ],
+        objects: vec![
+            // Far wall facing the camera (u x v = -z), near wall in front of its left half.
+            Object {
+                shape: quad(
+                    Vec3::new(-20.0, -20.0, 10.0),
+                    Vec3::Y * 40.0,
+                    Vec3::X * 40.0,
+                ),
+                material: MaterialId(0),
+                name: None,
+            },
+            Object {
+                shape: quad(Vec3::new(-6.0, -6.0, 5.0), Vec3::Y * 12.0, Vec3::X * 6.5),
+                material: MaterialId(1),
+                name: None,
+            },
+        ],
+        warnings: vec![],
+    };
+    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+    s.solve(|_| {});
+    let snap = s.snapshot();
+    let accel = Accel::build(&scene);
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let (w, h) = (48, 48);
+    let run = |cull: bool| {
+        let mut cache = RenderCache::new(w, h, 5);
+        cache.depth_cull = cull;
+        let mut worst_leak = 0usize;
+        let mut frames = Vec::new();
+        // 30 still frames fill the cache, then the camera moves towards the walls: the near
+        // wall's points spread apart faster than the far wall's, which show through the gaps
+        // unless the depth cull removes them. A small budget keeps the gaps open.
+        for f in 0..50 {
+            let mut cam = scene.camera.clone();
+            let z = 0.12 * (f as f32 - 30.0).max(0.0);
+            cam.eye.z = z;
+            cam.target.z = z + 1.0;
+            let rig = CameraRig::new(&cam, w, h);
+            let mut next_cam = cam.clone();
+            next_cam.eye.z += 0.12;
+            next_cam.target.z += 0.12;
+            let next = CameraRig::new(&next_cam, w, h);
+            let budget = if f < 30 { w * h / 4 } else { w * h / 50 };
+            cache.frame(&rig, &next, &snap, &shader, budget as usize, f >= 30);
+            let img = cache.image(Stage::Final);
+            let (truth, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
+            let leak = (0..h)
+                .flat_map(|y| (0..w).map(move |x| (x, y)))
+                .filter(|&(x, y)| {
+                    // Pixels that are entirely near wall in the truth (and their neighbours).
+                    let dark = (-1i32..=1).all(|dy| {
+                        (-1i32..=1).all(|dx| {
+                            let (xx, yy) = (x as i32 + dx, y as i32 + dy);
+                            xx < 0
+                                || yy < 0
+                                || xx >= w as i32
+                                || yy >= h as i32
+                                || truth.get(xx as u32, yy as u32).x < 0.01
+                        })
+                    });
+                    dark && img[(y * w + x) as usize].x > 1.0
+                })
+                .count();
+            if f >= 30 {
+                worst_leak = worst_leak.max(leak);
+            }
+            frames.push(img);
+        }
+        (worst_leak, frames)
+    };
+    let (leak, a) = run(true);
+    let (without, _) = run(false);
+    // Measured: 2 pixels leak with the cull, 202 without it.
+    assert!(
+        without > 50,
+        "the scene must exercise the cull ({without} without it)"
+    );
+    assert!(
+        leak * 20 <= without,
+        "{leak} pixels leak with the cull, {without} without"
+    );
+    let (_, b) = run(true);
+    assert!(a == b, "same inputs, different frames");
+}
