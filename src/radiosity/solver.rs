@@ -468,6 +468,10 @@ pub struct Solver<'a> {
     total_power: f32,
     stats: SolveStats,
     epoch: u64,
+    /// The multigrid level [`Solver::step`] is at (`None` before the first step).
+    level: Option<u32>,
+    /// True once [`Solver::step`] has converged or hit the cap.
+    finished: bool,
 }
 
 impl<'a> Solver<'a> {
@@ -550,6 +554,8 @@ impl<'a> Solver<'a> {
                 ..Default::default()
             },
             epoch: 0,
+            level: None,
+            finished: false,
             h,
         };
         s.extend_node_caches();
@@ -616,29 +622,41 @@ impl<'a> Solver<'a> {
     /// Solves to convergence with multigridding, calling `on_iteration` after every
     /// iteration (e.g. to publish a snapshot). Returns the statistics.
     pub fn solve(&mut self, mut on_iteration: impl FnMut(&Self)) -> &SolveStats {
-        let t0 = Instant::now();
-        let levels = self.params.multigrid_levels;
-        let mut level = levels;
         loop {
-            let eps = self.params.eps * 4f32.powi(level as i32);
-            let (change, new_links) = self.iterate(eps);
+            let finished = self.step();
             on_iteration(self);
-            let done = level == 0 && new_links == 0 && change < self.params.tolerance;
-            if done || self.stats.iterations >= self.params.max_iterations {
-                self.stats.converged = done;
+            if finished {
                 break;
             }
-            // Move to the next level once this one has settled.
-            if level > 0
-                && new_links == 0
-                && change < self.params.tolerance * 4f32.powi(level as i32)
-            {
-                level -= 1;
-            }
         }
-        self.stats.time.total += t0.elapsed().as_secs_f64() + self.stats.time.build;
-        self.finish_stats();
         &self.stats
+    }
+
+    /// One iteration of [`Solver::solve`]'s schedule (multigridding: each level until it
+    /// settles, then the next finer); returns true once the solution has converged or hit
+    /// the iteration cap, when the statistics are final. Further calls do nothing. For
+    /// callers that interleave other work (a streamer publishing a snapshot per iteration).
+    pub fn step(&mut self) -> bool {
+        if self.finished {
+            return true;
+        }
+        let t0 = Instant::now();
+        let level = *self.level.get_or_insert(self.params.multigrid_levels);
+        let eps = self.params.eps * 4f32.powi(level as i32);
+        let (change, new_links) = self.iterate(eps);
+        let done = level == 0 && new_links == 0 && change < self.params.tolerance;
+        // Move to the next level once this one has settled.
+        if level > 0 && new_links == 0 && change < self.params.tolerance * 4f32.powi(level as i32) {
+            self.level = Some(level - 1);
+        }
+        self.stats.time.total += t0.elapsed().as_secs_f64();
+        if done || self.stats.iterations >= self.params.max_iterations {
+            self.stats.converged = done;
+            self.stats.time.total += self.stats.time.build;
+            self.finished = true;
+            self.finish_stats();
+        }
+        self.finished
     }
 
     /// One iteration at relative threshold `eps`: refine, form factors, gather, push-pull.
