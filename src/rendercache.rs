@@ -105,6 +105,9 @@ pub struct RenderCache {
     /// render (the same 4 x 4 strata); any change starts it again.
     accum: Vec<(Rgb, u32)>,
     last_view: Option<CameraRig>,
+    /// Scratch of the hole filling (kept to reuse their allocations).
+    fill_color: Vec<Rgb>,
+    fill_depth: Vec<f32>,
     frame: u64,
     seed: u64,
     /// Whether the depth cull runs (off only to show or measure what it removes).
@@ -139,6 +142,8 @@ impl RenderCache {
             visits: vec![0; n],
             accum: vec![(Rgb::ZERO, 0); n],
             last_view: None,
+            fill_color: Vec::new(),
+            fill_depth: Vec::new(),
             frame: 0,
             seed,
             depth_cull: true,
@@ -233,11 +238,11 @@ impl RenderCache {
                 })
             })
             .collect();
-        self.make_room(fresh.len());
-        self.points.extend(fresh);
-        // Show this frame's samples at once (they are the freshest information).
-        st.projected = self.project(rig);
-        st.culled = self.cull();
+        // Show this frame's samples at once (they are the freshest information): the new
+        // points are first hits from this camera, visible where they land, so they go
+        // straight into the z-buffer; points they replace leave it.
+        let slots = self.place(fresh);
+        self.splat(rig, &slots);
         let (filled, empty) = self.interpolate();
         st.filled = filled;
         st.empty = empty;
@@ -284,33 +289,50 @@ impl RenderCache {
         n
     }
 
-    /// Evicts the oldest points so that `n` more fit (ties: the earliest inserted goes).
-    fn make_room(&mut self, n: usize) {
-        let over = (self.points.len() + n).saturating_sub(self.capacity);
-        if over == 0 {
-            return;
+    /// Stores new points, in free capacity first, then over the oldest points (ties: the
+    /// lowest index); returns their slots. Replaced points leave the z-buffer.
+    fn place(&mut self, fresh: Vec<CachePoint>) -> Vec<usize> {
+        let free = self
+            .capacity
+            .saturating_sub(self.points.len())
+            .min(fresh.len());
+        let over = fresh.len() - free;
+        let mut slots: Vec<usize> = (self.points.len()..self.points.len() + free).collect();
+        if over > 0 {
+            let mut order: Vec<(u32, usize)> = self
+                .points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (p.age, i))
+                .collect();
+            let over = over.min(order.len());
+            if over > 0 {
+                order.select_nth_unstable_by(over - 1, |a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+                let mut old: Vec<usize> = order[..over].iter().map(|&(_, i)| i).collect();
+                old.sort_unstable();
+                let mut gone = vec![false; self.points.len()];
+                for &i in &old {
+                    gone[i] = true;
+                }
+                for z in &mut self.zbuf {
+                    if z.1 != NONE && gone[z.1 as usize] {
+                        *z = (f32::INFINITY, NONE);
+                    }
+                }
+                slots.extend(old);
+            }
         }
-        if over >= self.points.len() {
-            self.points.clear();
-            return;
+        let mut it = fresh.into_iter();
+        for &slot in &slots {
+            let Some(p) = it.next() else { break };
+            if slot < self.points.len() {
+                self.points[slot] = p;
+            } else {
+                self.points.push(p);
+            }
         }
-        let mut order: Vec<(u32, usize)> = self
-            .points
-            .iter()
-            .enumerate()
-            .map(|(i, p)| (p.age, i))
-            .collect();
-        order.select_nth_unstable_by(over - 1, |a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        let mut evict = vec![false; self.points.len()];
-        for &(_, i) in &order[..over] {
-            evict[i] = true;
-        }
-        let mut k = 0;
-        self.points.retain(|_| {
-            let keep = !evict[k];
-            k += 1;
-            keep
-        });
+        slots.truncate(slots.len().min(self.points.len()));
+        slots
     }
 
     /// Projects every point into the z-buffer; returns the pixels covered.
@@ -342,6 +364,24 @@ impl RenderCache {
             };
         }
         self.zbuf.iter().filter(|z| z.1 != NONE).count()
+    }
+
+    /// Puts the points in `slots` (new samples) into the z-buffer and the culled image where
+    /// they land: each is a first hit from `rig`, so it is what that pixel sees.
+    fn splat(&mut self, rig: &CameraRig, slots: &[usize]) {
+        let w = self.width as usize;
+        for &i in slots {
+            let p = &self.points[i];
+            let Some((px, z)) = rig.project(p.pos) else {
+                continue;
+            };
+            if px.x < 0.0 || px.y < 0.0 || px.x >= self.width as f32 || px.y >= self.height as f32 {
+                continue;
+            }
+            let k = px.y as usize * w + px.x as usize;
+            self.zbuf[k] = (z, i as u32);
+            self.culled[k] = p.color;
+        }
     }
 
     /// Removes from the z-buffer points much farther than their neighbours' mean depth (one
@@ -395,53 +435,63 @@ impl RenderCache {
     /// Fills holes: a 7x7 prefilter where no 3x3 neighbour has a point, then the 3x3
     /// weighted filter (4 centre, 2 edge, 1 corner). Both take only the neighbours within the
     /// depth tolerance of the nearest one, so that a hole the depth cull opened in a near
-    /// surface is filled from that surface, not from what lies behind it. Returns (pixels
-    /// filled, pixels left empty).
+    /// surface is filled from that surface, not from what lies behind it. Rows run in
+    /// parallel on the current pool. Returns (pixels filled, pixels left empty).
     fn interpolate(&mut self) -> (usize, usize) {
         let (w, h) = (self.width as i32, self.height as i32);
-        let n = (w * h) as usize;
-        let mut color = self.culled.clone();
-        let mut depth: Vec<f32> = self.zbuf.iter().map(|z| z.0).collect();
-        let has = |k: usize| self.zbuf[k].1 != NONE;
-        // 7x7 prefilter: only for pixels with no 3x3 neighbour at all.
-        let (mut pre_c, mut pre_d) = (color.clone(), depth.clone());
-        for y in 0..h {
-            for x in 0..w {
-                let k = (y * w + x) as usize;
-                if has(k) || window(&depth, w, h, x, y, 1).is_some() {
-                    continue;
-                }
-                if let Some((c, d)) = nearest_mean(&color, &depth, w, h, x, y, 3, |_, _| 1.0) {
-                    pre_c[k] = c;
-                    pre_d[k] = d;
-                }
-            }
-        }
-        (color, depth) = (pre_c, pre_d);
-        let mut img = color.clone();
-        let (mut filled, mut empty) = (0, 0);
-        for y in 0..h {
-            for x in 0..w {
-                let k = (y * w + x) as usize;
-                if has(k) {
-                    continue;
-                }
-                let weight = |dx: i32, dy: i32| [4.0, 2.0, 1.0][(dx.abs() + dy.abs()) as usize];
-                match nearest_mean(&color, &depth, w, h, x, y, 1, weight) {
-                    Some((c, _)) => {
-                        img[k] = c;
-                        filled += 1;
+        let wu = w as usize;
+        self.fill_depth.clear();
+        self.fill_depth.extend(self.zbuf.iter().map(|z| z.0));
+        self.fill_color.clone_from(&self.culled);
+        // 7x7 prefilter, for pixels with no 3x3 neighbour at all.
+        let (color, depth) = (&self.culled, &self.fill_depth);
+        let pre: Vec<(usize, Rgb, f32)> = (0..h)
+            .into_par_iter()
+            .flat_map_iter(|y| {
+                (0..w).filter_map(move |x| {
+                    let k = (y * w + x) as usize;
+                    if depth[k].is_finite() || window(depth, w, h, x, y, 1).is_some() {
+                        return None;
                     }
-                    None => {
-                        img[k] = Rgb::ZERO;
-                        empty += 1;
+                    nearest_mean(color, depth, w, h, x, y, 3, |_, _| 1.0).map(|(c, d)| (k, c, d))
+                })
+            })
+            .collect();
+        for &(k, c, d) in &pre {
+            self.fill_color[k] = c;
+            self.fill_depth[k] = d;
+        }
+        let (color, depth, zbuf) = (&self.fill_color, &self.fill_depth, &self.zbuf);
+        let counts: Vec<(usize, usize)> = self
+            .image
+            .par_chunks_mut(wu)
+            .enumerate()
+            .map(|(y, row)| {
+                let (mut filled, mut empty) = (0, 0);
+                for (x, px) in row.iter_mut().enumerate() {
+                    let k = y * wu + x;
+                    if zbuf[k].1 != NONE {
+                        *px = color[k];
+                        continue;
+                    }
+                    let weight = |dx: i32, dy: i32| [4.0, 2.0, 1.0][(dx.abs() + dy.abs()) as usize];
+                    match nearest_mean(color, depth, w, h, x as i32, y as i32, 1, weight) {
+                        Some((c, _)) => {
+                            *px = c;
+                            filled += 1;
+                        }
+                        None => {
+                            *px = Rgb::ZERO;
+                            empty += 1;
+                        }
                     }
                 }
-            }
-        }
-        debug_assert_eq!(img.len(), n);
-        self.image = img;
-        (filled, empty)
+                (filled, empty)
+            })
+            .collect();
+        counts
+            .into_iter()
+            .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
     }
 
     /// Pixels (under `next`) that no point covers: holes about to open.
