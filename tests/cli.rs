@@ -401,3 +401,76 @@ fn bad_solver_arguments_are_errors() {
         );
     }
 }
+
+#[test]
+fn stream_writes_identical_frames_when_deterministic() {
+    let path = tmp("path.txt");
+    std::fs::write(
+        &path,
+        "# t  eye  target\n0 278 273 -800 278 273 0\n1 300 273 -700 278 273 0\n",
+    )
+    .unwrap();
+    let run = |dir: &str| {
+        let out = tmp(dir);
+        let o = radcast(&[
+            "stream",
+            "scenes/cornell-glass.toml",
+            "--quality",
+            "draft",
+            "--frames",
+            "6",
+            "--width",
+            "32",
+            "--height",
+            "32",
+            "--deterministic",
+            "--camera-path",
+            path.to_str().unwrap(),
+            "--fps",
+            "5",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        (0..6)
+            .map(|f| std::fs::read(out.join(format!("frame-{f:05}.png"))).unwrap())
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (run("stream-a"), run("stream-b"));
+    assert_eq!(a.len(), 6);
+    assert!(a == b, "deterministic streams differ");
+
+    // Raw frames on stdout: width * height * 3 bytes each.
+    let o = radcast(&[
+        "stream",
+        "scenes/cornell.toml",
+        "--quality",
+        "draft",
+        "--frames",
+        "3",
+        "--width",
+        "16",
+        "--height",
+        "8",
+        "--out",
+        "-",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(o.stdout.len(), 3 * 16 * 8 * 3);
+
+    // A bad camera path names the file and the line.
+    std::fs::write(&path, "0 0 0 0 0 0 1\n1 0 0 0 0 0\n").unwrap();
+    let o = radcast(&[
+        "stream",
+        "scenes/cornell.toml",
+        "--frames",
+        "1",
+        "--camera-path",
+        path.to_str().unwrap(),
+        "--out",
+        tmp("stream-bad").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = text(&o.stderr);
+    assert!(e.contains("path.txt:2") && !e.contains("panicked"), "{e}");
+}

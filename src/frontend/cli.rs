@@ -100,6 +100,48 @@ pub enum Command {
         #[arg(long)]
         images: Option<PathBuf>,
     },
+    /// Stream frames from the render cache without a window: the solver on its own thread,
+    /// the display shading its samples on a pool of its own.
+    Stream {
+        /// Scene file (.toml or .mgf).
+        scene: PathBuf,
+        /// Frames to render.
+        #[arg(long, default_value_t = 100)]
+        frames: u32,
+        /// Output directory for a PNG sequence, or `-` for raw RGB24 frames on stdout.
+        #[arg(long)]
+        out: PathBuf,
+        /// Camera path: lines `t ex ey ez tx ty tz` (default: the scene's camera, still).
+        #[arg(long)]
+        camera_path: Option<PathBuf>,
+        /// Frames per second of the virtual clock the camera path is read with.
+        #[arg(long, default_value_t = 30.0)]
+        fps: f32,
+        /// Samples shaded per frame, as a fraction of the pixels.
+        #[arg(long, default_value_t = 0.1)]
+        budget: f32,
+        /// One solver step per frame on the display thread: the same frames every run.
+        #[arg(long)]
+        deterministic: bool,
+        /// Threads shading the display's samples (the solver uses --threads).
+        #[arg(long, default_value_t = 1)]
+        display_threads: usize,
+        /// Image width (default: the scene camera's).
+        #[arg(long)]
+        width: Option<u32>,
+        /// Image height (default: the scene camera's).
+        #[arg(long)]
+        height: Option<u32>,
+        /// Per-frame statistics (.csv, or .json).
+        #[arg(long)]
+        stats: Option<PathBuf>,
+        /// Seed of the render cache's samples.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Solver settings.
+        #[command(flatten)]
+        solver: SolverArgs,
+    },
     /// Compare a test image against a reference: RMSE, relMSE, mean ratio per channel.
     Compare {
         /// Reference image (.exr or .png).

@@ -74,6 +74,54 @@ pub fn run(cli: Cli) -> Result<()> {
             !no_path_tracer,
             images.as_deref(),
         ),
+        Command::Stream {
+            scene,
+            frames,
+            out,
+            camera_path,
+            fps,
+            budget,
+            deterministic,
+            display_threads,
+            width,
+            height,
+            stats,
+            seed,
+            solver,
+        } => {
+            if !(fps.is_finite() && fps > 0.0) {
+                bail!("--fps must be a positive number (got {fps})");
+            }
+            if !(budget.is_finite() && budget > 0.0 && budget <= 1.0) {
+                bail!("--budget must be in (0, 1] (got {budget})");
+            }
+            if frames == 0 {
+                bail!("--frames must be at least 1");
+            }
+            let sc = load(&scene)?;
+            let size = image_size(&sc, width, height)?;
+            let params = solver_params(&sc, &solver)?;
+            let path = camera_path
+                .as_deref()
+                .map(super::stream::read_path)
+                .transpose()?;
+            super::stream::run(
+                &sc,
+                params,
+                super::stream::StreamArgs {
+                    frames,
+                    out: &out,
+                    size,
+                    fps,
+                    path,
+                    budget,
+                    deterministic,
+                    display_threads,
+                    stats,
+                    seed,
+                },
+            )
+        }
         Command::Compare {
             reference,
             test,

@@ -6,6 +6,7 @@
 
 mod cli;
 mod commands;
+pub mod stream;
 
 use std::process::ExitCode;
 
