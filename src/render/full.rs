@@ -38,8 +38,6 @@ pub struct FullParams {
     pub min_throughput: f32,
     /// Seed of the glossy samples.
     pub seed: u64,
-    /// Look the flat (per-leaf) radiance up instead of the reconstruction.
-    pub flat_lookup: bool,
 }
 
 impl Default for FullParams {
@@ -50,7 +48,6 @@ impl Default for FullParams {
             glossy_samples: 4,
             min_throughput: 1e-3,
             seed: 0,
-            flat_lookup: false,
         }
     }
 }
@@ -249,11 +246,7 @@ impl PathTracer<'_> {
         let side = (h.normal.dot(wo) < 0.0) as usize;
         let mat = self.scene.material_of(hit.object);
         // Emission and diffuse reflection: the radiosity solution's radiance.
-        let mut l = if self.params.flat_lookup {
-            self.snapshot.radiance(hit.object, side, h.uv)
-        } else {
-            self.snapshot.smooth_radiance(hit.object, side, h.uv)
-        };
+        let mut l = self.snapshot.smooth_radiance(hit.object, side, h.uv);
         if !l.is_finite() {
             l = Rgb::ZERO;
         }
