@@ -89,15 +89,11 @@ pub fn run(cli: Cli) -> Result<()> {
             seed,
             solver,
         } => {
-            if !(fps.is_finite() && fps > 0.0) {
-                bail!("--fps must be a positive number (got {fps})");
-            }
-            if !(budget.is_finite() && budget > 0.0 && budget <= 1.0) {
+            positive("--fps", fps)?;
+            if positive("--budget", budget)? > 1.0 {
                 bail!("--budget must be in (0, 1] (got {budget})");
             }
-            if frames == 0 {
-                bail!("--frames must be at least 1");
-            }
+            at_least_one("--frames", frames)?;
             let sc = load(&scene)?;
             let size = image_size(&sc, width, height)?;
             let params = solver_params(&sc, &solver)?;
@@ -379,14 +375,29 @@ fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
     Ok(())
 }
 
+/// `v` when it is a finite positive number, else an error naming `flag`.
+fn positive(flag: &str, v: f32) -> Result<f32> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        bail!("{flag} must be a positive number (got {v})")
+    }
+}
+
+/// `n` when it is at least 1, else an error naming `flag`.
+fn at_least_one(flag: &str, n: u32) -> Result<u32> {
+    if n >= 1 {
+        Ok(n)
+    } else {
+        bail!("{flag} must be at least 1")
+    }
+}
+
 /// The solver settings from the preset and the overrides, checked.
 fn solver_params(scene: &Scene, a: &SolverArgs) -> Result<SolverParams> {
     let mut p = a.quality.params(scene);
     if let Some(e) = a.eps {
-        if !(e.is_finite() && e > 0.0) {
-            bail!("--eps must be a positive number (got {e})");
-        }
-        p.eps = e;
+        p.eps = positive("--eps", e)?;
     }
     if let Some(m) = a.min_area {
         if !(m.is_finite() && m >= 0.0) {
@@ -395,22 +406,13 @@ fn solver_params(scene: &Scene, a: &SolverArgs) -> Result<SolverParams> {
         p.min_area = m;
     }
     if let Some(n) = a.max_iterations {
-        if n == 0 {
-            bail!("--max-iterations must be at least 1");
-        }
-        p.max_iterations = n;
+        p.max_iterations = at_least_one("--max-iterations", n)?;
     }
     if let Some(f) = a.phi_ct {
-        if !(f.is_finite() && f > 0.0) {
-            bail!("--phi-ct must be a positive number (got {f})");
-        }
-        p.phi_ct = f;
+        p.phi_ct = positive("--phi-ct", f)?;
     }
     if let Some(n) = a.particle_passes {
-        if n == 0 {
-            bail!("--particle-passes must be at least 1");
-        }
-        p.particle_passes = n;
+        p.particle_passes = at_least_one("--particle-passes", n)?;
     }
     if let Some(n) = a.smooth {
         if n > 64 {

@@ -522,6 +522,16 @@ impl Particles {
         }
     }
 
+    /// The prefix sums a cluster end draws its points by: non-diffuse areas on a receiver,
+    /// all areas on a source.
+    fn prefix(&self, receiver: bool) -> &[f64] {
+        if receiver {
+            &self.prefix_nd
+        } else {
+            &self.prefix_all
+        }
+    }
+
     /// The measure points on a node are drawn from: an element's area, a cluster's surface
     /// area (non-diffuse only on a receiver).
     fn measure(&self, h: &Hierarchy, id: NodeId, receiver: bool) -> f32 {
@@ -530,11 +540,7 @@ impl Particles {
             Kind::Element { .. } => node.area,
             Kind::Cluster => {
                 let (lo, hi) = (node.range.0 as usize, node.range.1 as usize);
-                let p = if receiver {
-                    &self.prefix_nd
-                } else {
-                    &self.prefix_all
-                };
+                let p = self.prefix(receiver);
                 (p[hi] - p[lo]) as f32
             }
         }
@@ -560,11 +566,7 @@ impl Particles {
             }
             Kind::Cluster => {
                 let (lo, hi) = (node.range.0 as usize, node.range.1 as usize);
-                let p = if receiver {
-                    &self.prefix_nd
-                } else {
-                    &self.prefix_all
-                };
+                let p = self.prefix(receiver);
                 let total = p[hi] - p[lo];
                 if total.is_nan() || total <= 0.0 {
                     return None;

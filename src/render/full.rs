@@ -262,7 +262,8 @@ impl PathTracer<'_> {
             let next = Ray::new(offset_origin(h.point, h.error, h.normal, wi), wi);
             w * self.radiance(next, depth + 1, t, rng, st)
         };
-        for (wi, w) in delta_branches(mat, h.normal, wo) {
+        let (branches, n) = delta_branches(mat, h.normal, wo);
+        for &(wi, w) in &branches[..n] {
             l += follow(wi, w, rng, st);
         }
         if !mat.is_delta_only() && has_rough_lobe(mat) {
@@ -301,17 +302,23 @@ fn has_rough_lobe(m: &Material) -> bool {
 
 /// The delta branches of a material at a hit seen from `wo`: the perfect mirror, and smooth
 /// glass's reflection and refraction, each with its weight (radiance transport: refraction
-/// carries `(eta_o / eta_i)^2`).
-fn delta_branches(m: &Material, n: Vec3, wo: Vec3) -> Vec<(Vec3, Rgb)> {
-    let mut out = Vec::new();
+/// carries `(eta_o / eta_i)^2`). At most three, returned in a fixed array with their count
+/// (this runs for every specular hit of every eye path: no allocation).
+fn delta_branches(m: &Material, n: Vec3, wo: Vec3) -> ([(Vec3, Rgb); 3], usize) {
+    let mut out = [(Vec3::ZERO, Rgb::ZERO); 3];
+    let mut k = 0;
+    let mut push = |wi: Vec3, w: Rgb| {
+        out[k] = (wi, w);
+        k += 1;
+    };
     if m.specular.max_element() > 0.0 && m.specular_is_delta() {
-        out.push((reflect(wo, n), m.specular));
+        push(reflect(wo, n), m.specular);
     }
     if m.transmission.max_element() > 0.0 && m.transmission_is_delta() {
         let cos_o = n.dot(wo);
         let f = fresnel_dielectric(cos_o, m.ior);
         if f > 0.0 {
-            out.push((reflect(wo, n), m.transmission * f));
+            push(reflect(wo, n), m.transmission * f);
         }
         if f < 1.0 {
             if let Some(wt) = refract(wo, n, m.ior) {
@@ -321,9 +328,9 @@ fn delta_branches(m: &Material, n: Vec3, wo: Vec3) -> Vec<(Vec3, Rgb)> {
                 } else {
                     m.ior * m.ior
                 };
-                out.push((wt, m.transmission * ((1.0 - f) * scale)));
+                push(wt, m.transmission * ((1.0 - f) * scale));
             }
         }
     }
-    out
+    (out, k)
 }

@@ -109,6 +109,14 @@ pub fn mirror_under_light() -> Scene {
     .expect("valid mirror");
     let light = Material::emitter("light", Rgb::splat(le)).expect("valid light");
     let ceiling = Material::diffuse("ceiling", Rgb::ZERO).expect("valid ceiling");
+    // A horizontal square of half-width `r` at height `y`, centred on the y axis.
+    let facing_down = |r: f32, y: f32| {
+        quad(
+            Vec3::new(-r, y, -r),
+            Vec3::X * (2.0 * r),
+            Vec3::Z * (2.0 * r),
+        )
+    };
     let object = |shape, m: u32, name: &str| Object {
         shape,
         material: MaterialId(m),
@@ -129,24 +137,8 @@ pub fn mirror_under_light() -> Scene {
                 0,
                 "mirror",
             ),
-            object(
-                quad(
-                    Vec3::new(-a, h, -a),
-                    Vec3::X * (2.0 * a),
-                    Vec3::Z * (2.0 * a),
-                ),
-                1,
-                "light",
-            ),
-            object(
-                quad(
-                    Vec3::new(-c, hc, -c),
-                    Vec3::X * (2.0 * c),
-                    Vec3::Z * (2.0 * c),
-                ),
-                2,
-                "ceiling",
-            ),
+            object(facing_down(a, h), 1, "light"),
+            object(facing_down(c, hc), 2, "ceiling"),
         ],
         warnings: vec![],
     }
