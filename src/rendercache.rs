@@ -100,6 +100,8 @@ pub struct RenderCache {
     priority: Vec<f32>,
     /// Per pixel: samples taken there so far (picks the next stratum).
     visits: Vec<u32>,
+    /// Per pixel: the frame of its last sample ([`NEVER`] if none).
+    sampled_at: Vec<u64>,
     /// Per pixel: the sum and count of the samples shaded there since the view and the
     /// snapshot last changed. A still view shows their mean, which converges to the final
     /// render (the same 4 x 4 strata); any change starts it again.
@@ -123,6 +125,7 @@ const STRATA: u32 = 4;
 const BAYER: [u32; 16] = [0, 10, 2, 8, 5, 15, 7, 13, 1, 11, 3, 9, 4, 14, 6, 12];
 
 const NONE: u32 = u32::MAX;
+const NEVER: u64 = u64::MAX;
 
 impl RenderCache {
     /// An empty cache for `width x height` frames.
@@ -140,6 +143,7 @@ impl RenderCache {
             image: vec![Rgb::ZERO; n],
             priority: vec![0.0; n],
             visits: vec![0; n],
+            sampled_at: vec![NEVER; n],
             accum: vec![(Rgb::ZERO, 0); n],
             last_view: None,
             fill_color: Vec::new(),
@@ -220,6 +224,7 @@ impl RenderCache {
             .collect();
         for (&(pix, use_next), (c, _)) in pixels.iter().zip(&samples) {
             self.visits[pix as usize] += 1;
+            self.sampled_at[pix as usize] = frame;
             if !use_next {
                 let a = &mut self.accum[pix as usize];
                 a.0 += *c;
@@ -246,10 +251,18 @@ impl RenderCache {
         let (filled, empty) = self.interpolate();
         st.filled = filled;
         st.empty = empty;
+        // Fresh: a young point, or a pixel whose recent sample saw nothing (background).
         let fresh = self
             .zbuf
             .iter()
-            .filter(|z| z.1 != NONE && self.points[z.1 as usize].age < FRESH_AGE)
+            .zip(&self.sampled_at)
+            .filter(|(z, &at)| {
+                if z.1 != NONE {
+                    self.points[z.1 as usize].age < FRESH_AGE
+                } else {
+                    at != NEVER && frame - at < FRESH_AGE as u64
+                }
+            })
             .count();
         st.fresh = fresh as f64 / (self.width * self.height) as f64;
         for (px, a) in self.image.iter_mut().zip(&self.accum) {
@@ -509,9 +522,18 @@ impl RenderCache {
     }
 
     fn prioritise(&mut self, moving: bool, predicted: &[bool]) {
+        let frame = self.frame;
         for (k, z) in self.zbuf.iter().enumerate() {
             self.priority[k] = if z.1 == NONE {
-                1.0
+                // An empty pixel is urgent, unless its last sample saw nothing (background):
+                // then it ages like a point on the same scale, or it would take the budget
+                // from the scene's points.
+                let at = self.sampled_at[k];
+                if at == NEVER {
+                    1.0
+                } else {
+                    ((frame - at) as f32 / MAX_AGE as f32).min(0.99)
+                }
             } else {
                 let p = &self.points[z.1 as usize];
                 let age = p.age as f32 / MAX_AGE as f32;
@@ -522,7 +544,9 @@ impl RenderCache {
                 };
                 (age + vd).min(0.99)
             };
-            if predicted[k] {
+            // Holes about to open under the moving camera (a still one predicts only the
+            // background, which would take the whole budget).
+            if moving && predicted[k] {
                 self.priority[k] = self.priority[k].max(0.9);
             }
         }

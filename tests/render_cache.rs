@@ -152,3 +152,34 @@ fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
     let (_, b) = run(true);
     assert!(a == b, "same inputs, different frames");
 }
+
+/// Pixels that see the background (no surface) must not take the budget again and again:
+/// on `ring.toml`, whose camera sees past the table, a still view ends up all fresh. (Empty
+/// pixels ranked first every frame, and predicted holes did under a still camera, so the
+/// points of the scene aged: 18% fresh.)
+#[test]
+fn background_pixels_do_not_starve_the_scene() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/ring.toml");
+    let mut scene = Scene::load(&path).expect("bundled scene loads");
+    // Look up past the back wall: about half the view is background, more pixels than the
+    // budget.
+    scene.camera.target = glam::Vec3::new(0.0, 3.5, 4.0);
+    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+    s.solve(|_| {});
+    let snap = s.snapshot();
+    let accel = Accel::build(&scene);
+    let (w, h) = (80, 60);
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let mut cache = RenderCache::new(w, h, 9);
+    let mut last = None;
+    for _ in 0..60 {
+        last = Some(cache.frame(&rig, &rig, &snap, &shader, (w * h / 10) as usize, false));
+    }
+    let last = last.expect("frames ran");
+    assert!(
+        last.empty > 0,
+        "the view must see some background: {last:?}"
+    );
+    assert!(last.fresh > 0.95, "{last:?}");
+}

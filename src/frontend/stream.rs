@@ -143,8 +143,48 @@ struct FrameRecord {
     frame: u32,
     time: f32,
     display_ms: f64,
+    /// The camera differs from the previous frame's.
+    camera_changed: bool,
     #[serde(flatten)]
     cache: FrameStats,
+}
+
+/// Prints the latency from each camera change to the frame where 95% of the pixels show
+/// fresh points (the first frame after a change always shows it: every frame reprojects
+/// with the current camera). Changes overtaken by the next change before that count as
+/// not reached.
+fn report_latency(records: &[FrameRecord]) {
+    let mut done: Vec<(u32, f64)> = Vec::new();
+    let mut pending: Option<(u32, f64)> = None;
+    let mut overtaken = 0;
+    for r in records {
+        if r.camera_changed {
+            if pending.is_some() {
+                overtaken += 1;
+            }
+            pending = Some((r.frame, 0.0));
+        }
+        if let Some((f0, ms)) = pending.as_mut() {
+            *ms += r.display_ms;
+            if r.cache.fresh >= 0.95 {
+                done.push((r.frame - *f0 + 1, *ms));
+                pending = None;
+            }
+        }
+    }
+    let changes = done.len() + overtaken + pending.is_some() as usize;
+    if changes == 0 {
+        return;
+    }
+    done.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let median = done.get(done.len() / 2).copied();
+    eprintln!(
+        "stream: {changes} camera changes: first updated frame after 1 frame; 95% fresh reached after {} of them{}",
+        done.len(),
+        median.map_or(String::new(), |(f, ms)| format!(
+            " (median {f} frames, {ms:.0} ms)"
+        ))
+    );
 }
 
 /// Runs the stream.
@@ -190,6 +230,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
             });
         }
         let mut solved = false;
+        let mut prev: Option<CameraRig> = None;
         for f in 0..a.frames {
             let t0 = Instant::now();
             if let Some(s) = lockstep.as_mut() {
@@ -208,6 +249,8 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
             let (t, rig) = cam_at(f);
             let (_, next) = cam_at(f + 1);
             let moving = next != rig;
+            let camera_changed = prev.is_some_and(|p| p != rig);
+            prev = Some(rig);
             let shader = Shader::new(scene, &accel, &snapshot, FullParams::default());
             let st = pool.install(|| cache.frame(&rig, &next, &snapshot, &shader, budget, moving));
             let px = cache.image(Stage::Final);
@@ -237,6 +280,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
                 frame: f,
                 time: t,
                 display_ms,
+                camera_changed,
                 cache: st,
             });
         }
@@ -255,20 +299,22 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
             q(0.99)
         );
     }
+    report_latency(&records);
     if let Some(p) = &a.stats {
         if p.extension().is_some_and(|e| e == "json") {
             std::fs::write(p, serde_json::to_string_pretty(&records)?)?;
         } else {
             let mut s = String::from(
-                "frame,time,display_ms,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch\n",
+                "frame,time,display_ms,camera_changed,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch\n",
             );
             for r in &records {
                 let c = &r.cache;
                 s += &format!(
-                    "{},{},{:.3},{},{},{},{},{},{},{},{:.4},{},{}\n",
+                    "{},{},{:.3},{},{},{},{},{},{},{},{},{:.4},{},{}\n",
                     r.frame,
                     r.time,
                     r.display_ms,
+                    r.camera_changed as u8,
                     c.points,
                     c.projected,
                     c.culled,
