@@ -699,38 +699,36 @@ fn bench_error_cmd(
     let rig = CameraRig::new(&scene.camera, size.0, size.1);
     let diffuse = diffuse_pixels(&scene, &accel, &rig);
     let mut rows = Vec::new();
-    let measure = |img: &Image| -> Result<(f64, f64, f64)> {
-        let c = compare(&refimg, img).context("image sizes differ")?;
-        let d = compare_where(&refimg, img, |i| diffuse[i]).map_or(f64::NAN, |d| d.rel_mse);
-        Ok((c.rel_mse, c.rmse, d))
-    };
     println!("| method | setting | seconds | relMSE | RMSE | relMSE, diffuse pixels |");
     println!("|---|---|---|---|---|---|");
-    let print = |r: &ErrorRow| {
+    // Measures an image against the reference and prints its row.
+    let record = |method: &str, setting: String, seconds: f64, img: &Image| -> Result<ErrorRow> {
+        let c = compare(&refimg, img).context("image sizes differ")?;
+        let d = compare_where(&refimg, img, |i| diffuse[i]).map_or(f64::NAN, |d| d.rel_mse);
+        let r = ErrorRow {
+            method: method.into(),
+            setting,
+            seconds,
+            rel_mse: c.rel_mse,
+            rmse: c.rmse,
+            diffuse_rel_mse: d,
+        };
         println!(
             "| {} | {} | {:.3} | {:.3e} | {:.3e} | {:.3e} |",
             r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.diffuse_rel_mse
         );
+        Ok(r)
     };
     for (name, params) in Quality::ladder(&scene) {
         let t = Instant::now();
         let r = solve_and_render(&scene, &accel, params, flat_only, strata, size, true)?;
         let seconds = t.elapsed().as_secs_f64();
-        let (rel_mse, rmse, diffuse_rel_mse) = measure(&r.image)?;
         if let Some(dir) = images {
             let file = dir.join(format!("radcast-{}.png", name.replace(' ', "-")));
             write_image(&r.image, &file, scene.camera.exposure)?;
         }
-        let row = ErrorRow {
-            method: "radcast".into(),
-            setting: format!("{name} (eps {:e}, phi_ct {:e})", params.eps, params.phi_ct),
-            seconds,
-            rel_mse,
-            rmse,
-            diffuse_rel_mse,
-        };
-        print(&row);
-        rows.push(row);
+        let setting = format!("{name} (eps {:e}, phi_ct {:e})", params.eps, params.phi_ct);
+        rows.push(record("radcast", setting, seconds, &r.image)?);
     }
     if with_path_tracer {
         // Calibrate one sample per pixel, then match each rung's time.
@@ -752,17 +750,7 @@ fn bench_error_cmd(
             };
             let (img, _) = reference::render(&scene, &accel, size.0, size.1, p);
             let seconds = t.elapsed().as_secs_f64();
-            let (rel_mse, rmse, diffuse_rel_mse) = measure(&img)?;
-            let row = ErrorRow {
-                method: "path tracer".into(),
-                setting: format!("{spp} spp"),
-                seconds,
-                rel_mse,
-                rmse,
-                diffuse_rel_mse,
-            };
-            print(&row);
-            rows.push(row);
+            rows.push(record("path tracer", format!("{spp} spp"), seconds, &img)?);
         }
     }
     if let Some(p) = csv {

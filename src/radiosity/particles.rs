@@ -186,6 +186,19 @@ struct End {
     object: ObjectId,
 }
 
+impl End {
+    /// The end point at surface point `sp` of `object`.
+    fn on(sp: crate::geometry::SurfacePoint, object: ObjectId) -> Self {
+        End {
+            p: sp.point,
+            n: sp.normal,
+            err: sp.error,
+            uv: sp.uv,
+            object,
+        }
+    }
+}
+
 /// The particle state of a solver.
 pub(super) struct Particles {
     accel: Accel,
@@ -556,13 +569,7 @@ impl Particles {
             Kind::Element { object, rect } => {
                 let shape = &ctx.scene.objects[object.0 as usize].shape;
                 let sp = shape.sample_uv_rect(rect[0], rect[1], rect[2], rect[3], u);
-                Some(End {
-                    p: sp.point,
-                    n: sp.normal,
-                    err: sp.error,
-                    uv: sp.uv,
-                    object,
-                })
+                Some(End::on(sp, object))
             }
             Kind::Cluster => {
                 let (lo, hi) = (node.range.0 as usize, node.range.1 as usize);
@@ -581,13 +588,7 @@ impl Particles {
                     return None;
                 }
                 let sp = ctx.scene.objects[object.0 as usize].shape.sample_uniform(u);
-                Some(End {
-                    p: sp.point,
-                    n: sp.normal,
-                    err: sp.error,
-                    uv: sp.uv,
-                    object,
-                })
+                Some(End::on(sp, object))
             }
         }
     }
