@@ -107,6 +107,8 @@ pub struct RenderCache {
     /// render (the same 4 x 4 strata); any change starts it again.
     accum: Vec<(Rgb, u32)>,
     last_view: Option<CameraRig>,
+    /// Scratch of the depth cull: the z-buffer before the pass.
+    zbuf_before: Vec<(f32, u32)>,
     /// Scratch of the hole filling (kept to reuse their allocations).
     fill_color: Vec<Rgb>,
     fill_depth: Vec<f32>,
@@ -146,6 +148,7 @@ impl RenderCache {
             sampled_at: vec![NEVER; n],
             accum: vec![(Rgb::ZERO, 0); n],
             last_view: None,
+            zbuf_before: Vec::new(),
             fill_color: Vec::new(),
             fill_depth: Vec::new(),
             frame: 0,
@@ -413,7 +416,10 @@ impl RenderCache {
 
     fn cull_pass(&mut self) -> usize {
         let (w, h) = (self.width as i32, self.height as i32);
-        let old = self.zbuf.clone();
+        // The cull reads the z-buffer as it was before this pass (a scratch kept between
+        // frames, not a new allocation per frame).
+        let mut old = std::mem::take(&mut self.zbuf_before);
+        old.clone_from(&self.zbuf);
         let mut culled = 0;
         for y in 0..h {
             for x in 0..w {
@@ -442,6 +448,7 @@ impl RenderCache {
                 }
             }
         }
+        self.zbuf_before = old;
         culled
     }
 

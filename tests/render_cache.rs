@@ -9,6 +9,14 @@ use radcast::rendercache::{RenderCache, Stage};
 use radcast::scene::Scene;
 use std::path::Path;
 
+/// A draft solution of `scene`, its snapshot and accelerator: what every test here shades
+/// its samples from.
+fn prepared(scene: &Scene) -> (radcast::radiosity::Snapshot, Accel) {
+    let mut s = Solver::new(scene, Quality::Draft.params(scene)).expect("objects");
+    s.solve(|_| {});
+    (s.snapshot(), Accel::build(scene))
+}
+
 fn to_image(w: u32, px: Vec<radcast::Rgb>) -> Image {
     let rows = px.chunks(w as usize).map(|r| r.to_vec()).collect();
     Image::from_rows(w, rows)
@@ -20,10 +28,7 @@ fn to_image(w: u32, px: Vec<radcast::Rgb>) -> Image {
 fn a_static_camera_converges_to_the_final_render() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
     let scene = Scene::load(&path).expect("bundled scene loads");
-    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
-    s.solve(|_| {});
-    let snap = s.snapshot();
-    let accel = Accel::build(&scene);
+    let (snap, accel) = prepared(&scene);
     let (w, h) = (64, 64);
     let rig = CameraRig::new(&scene.camera, w, h);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
@@ -86,10 +91,7 @@ fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
         ],
         warnings: vec![],
     };
-    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
-    s.solve(|_| {});
-    let snap = s.snapshot();
-    let accel = Accel::build(&scene);
+    let (snap, accel) = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = (48, 48);
     let run = |cull: bool| {
@@ -164,10 +166,7 @@ fn background_pixels_do_not_starve_the_scene() {
     // Look up past the back wall: about half the view is background, more pixels than the
     // budget.
     scene.camera.target = glam::Vec3::new(0.0, 3.5, 4.0);
-    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
-    s.solve(|_| {});
-    let snap = s.snapshot();
-    let accel = Accel::build(&scene);
+    let (snap, accel) = prepared(&scene);
     let (w, h) = (80, 60);
     let rig = CameraRig::new(&scene.camera, w, h);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());

@@ -143,6 +143,11 @@ impl Material {
         Self::new(name, rho, Rgb::ZERO, Rgb::ZERO, 0.0, 1.0, Rgb::ZERO)
     }
 
+    /// A perfect mirror of reflectance `specular` (no Fresnel, no diffuse part).
+    pub fn mirror(name: impl Into<String>, specular: Rgb) -> Result<Self, MaterialError> {
+        Self::new(name, Rgb::ZERO, specular, Rgb::ZERO, 0.0, 1.0, Rgb::ZERO)
+    }
+
     /// A black (non-reflecting) material emitting radiance `emission` from its front side.
     pub fn emitter(name: impl Into<String>, emission: Rgb) -> Result<Self, MaterialError> {
         Self::new(name, Rgb::ZERO, Rgb::ZERO, Rgb::ZERO, 0.0, 1.0, emission)

@@ -58,18 +58,8 @@ pub fn furnace_with_lossless_spheres(le: f32, rho: f32, size: u32) -> Scene {
         Material::new("glass", Rgb::ZERO, Rgb::ZERO, Rgb::ONE, 0.0, 1.5, Rgb::ZERO)
             .expect("valid glass"),
     );
-    s.materials.push(
-        Material::new(
-            "mirror",
-            Rgb::ZERO,
-            Rgb::ONE,
-            Rgb::ZERO,
-            0.0,
-            1.0,
-            Rgb::ZERO,
-        )
-        .expect("valid mirror"),
-    );
+    s.materials
+        .push(Material::mirror("mirror", Rgb::ONE).expect("valid mirror"));
     s.objects.push(Object {
         shape: Shape::Sphere(Sphere::new(Vec3::new(0.25, 0.0, 0.5), 0.2).expect("valid sphere")),
         material: MaterialId(1),
@@ -97,16 +87,7 @@ pub fn mirror_under_light() -> Scene {
     let (a, h, le) = MIRROR_LIGHT;
     let (c, hc) = MIRROR_CEILING;
     let quad = |o: Vec3, u: Vec3, v: Vec3| Shape::Quad(Quad::new(o, u, v).expect("valid quad"));
-    let mirror = Material::new(
-        "mirror",
-        Rgb::ZERO,
-        Rgb::ONE,
-        Rgb::ZERO,
-        0.0,
-        1.0,
-        Rgb::ZERO,
-    )
-    .expect("valid mirror");
+    let mirror = Material::mirror("mirror", Rgb::ONE).expect("valid mirror");
     let light = Material::emitter("light", Rgb::splat(le)).expect("valid light");
     let ceiling = Material::diffuse("ceiling", Rgb::ZERO).expect("valid ceiling");
     // A horizontal square of half-width `r` at height `y`, centred on the y axis.
