@@ -31,5 +31,68 @@ fn final_render(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, final_render);
+/// One render-cache frame at 640x480 on one thread (the display's share of this 2-core
+/// machine), the camera turning slowly, 5% of the pixels sampled: what `stream` and `view`
+/// spend per frame besides writing it out.
+fn render_cache_frame(c: &mut Criterion) {
+    use radcast::render::full::Shader;
+    use radcast::rendercache::RenderCache;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.toml");
+    let scene = Scene::load(&path).expect("bundled scene loads");
+    let mut solver = Solver::new(&scene, Quality::Default.params(&scene)).expect("objects");
+    solver.solve(|_| {});
+    let accel = Accel::build(&scene);
+    let snap = solver.snapshot();
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let (w, h) = (640, 480);
+    let rig_at = |f: u32| {
+        let mut cam = scene.camera.clone();
+        let a = 0.002 * f as f32;
+        let d = cam.target - cam.eye;
+        cam.target = cam.eye
+            + glam::Vec3::new(
+                d.x * a.cos() - d.z * a.sin(),
+                d.y,
+                d.x * a.sin() + d.z * a.cos(),
+            );
+        CameraRig::new(&cam, w, h)
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    let budget = (w * h / 20) as usize;
+    let mut cache = RenderCache::new(w, h, 1);
+    let mut f = 0;
+    pool.install(|| {
+        for _ in 0..60 {
+            cache.frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true);
+            f += 1;
+        }
+    });
+    let mut g = c.benchmark_group("render_cache_cornell_glass_640x480");
+    g.sample_size(30);
+    g.bench_function("frame_moving_budget_5pct_1_thread", |b| {
+        b.iter(|| {
+            f += 1;
+            pool.install(|| {
+                cache
+                    .frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true)
+                    .traced
+            })
+        })
+    });
+    g.bench_function("frame_still_budget_5pct_1_thread", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                cache
+                    .frame(&rig_at(f), &rig_at(f), &snap, &shader, budget, false)
+                    .traced
+            })
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, final_render, render_cache_frame);
 criterion_main!(benches);

@@ -26,21 +26,16 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// A shaded point.
-#[derive(Clone, Copy, Debug)]
-struct CachePoint {
-    pos: Vec3,
-    color: Rgb,
-    age: u32,
-    hit: FirstHit,
-}
-
 /// Points older than this (frames) are evicted.
 pub const MAX_AGE: u32 = 240;
 /// A point farther than the 3x3 neighbourhood's mean depth by this fraction is culled.
 const DEPTH_TOLERANCE: f32 = 0.1;
 /// Cache capacity relative to the pixel count.
 const CAPACITY_FACTOR: f32 = 1.25;
+/// Priorities are ranked in this many levels (they are multiples of 1/[`MAX_AGE`] plus a
+/// few constants, so the levels separate them all); pixels of one level are ordered by a
+/// per-frame hash.
+const PRIORITY_LEVELS: usize = 4096;
 
 /// What a frame did.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -65,12 +60,15 @@ pub struct FrameStats {
     pub recoloured: usize,
     /// Epoch of the snapshot the frame used.
     pub epoch: u64,
+    /// Milliseconds spent shading the samples (the rest of the frame is the cache's own
+    /// passes).
+    pub shade_ms: f64,
 }
 
 /// A point this young (frames) counts as fresh.
 pub const FRESH_AGE: u32 = 30;
 
-/// Which stage of the pipeline [`RenderCache::image`] shows.
+/// Which stage of the pipeline [`RenderCache::stage`] shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Stage {
     /// The displayed image (after interpolation).
@@ -85,17 +83,25 @@ pub enum Stage {
 }
 
 /// The render cache of one view size.
+///
+/// The points are stored as a structure of arrays: the per-frame passes (age, evict,
+/// project) read only positions and ages, 16 of a point's 80 bytes.
 pub struct RenderCache {
     width: u32,
     height: u32,
     capacity: usize,
-    points: Vec<CachePoint>,
-    /// Where the next new point goes when the cache is full (oldest first, by a scan).
+    pos: Vec<Vec3>,
+    age: Vec<u32>,
+    color: Vec<Rgb>,
+    hit: Vec<FirstHit>,
+    /// Per point: the pixel it fell on in this frame's projection ([`NONE`]: off screen).
+    pix: Vec<u32>,
+    /// Epoch of the snapshot the diffuse points were last recoloured from.
     epoch: u64,
-    /// Per pixel: the point shown (index) and its depth, after projection and culling.
-    zbuf: Vec<(f32, u32)>,
-    raw: Vec<Rgb>,
-    culled: Vec<Rgb>,
+    /// Per pixel: the point shown, after projection and culling, with what the later
+    /// passes read of it (so that they read the z-buffer in order, not the points at
+    /// random).
+    zbuf: Vec<Shown>,
     image: Vec<Rgb>,
     priority: Vec<f32>,
     /// Per pixel: samples taken there so far (picks the next stratum).
@@ -107,15 +113,22 @@ pub struct RenderCache {
     /// render (the same 4 x 4 strata); any change starts it again.
     accum: Vec<(Rgb, u32)>,
     last_view: Option<CameraRig>,
-    /// Scratch of the depth cull: the z-buffer before the pass.
-    zbuf_before: Vec<(f32, u32)>,
-    /// Scratch of the hole filling (kept to reuse their allocations).
-    fill_color: Vec<Rgb>,
-    fill_depth: Vec<f32>,
+    /// The stage images, filled only while [`RenderCache::stages`] is set.
+    raw: Vec<Rgb>,
+    culled: Vec<Rgb>,
+    priority_image: Vec<Rgb>,
+    /// Scratch buffers kept between frames to reuse their allocations: the predicted
+    /// camera's coverage, the depth cull's row sums, the hole filling's tile counts.
+    covered: Vec<bool>,
+    row_sums: Vec<(f32, i32)>,
+    tiles: Vec<u32>,
     frame: u64,
     seed: u64,
     /// Whether the depth cull runs (off only to show or measure what it removes).
     pub depth_cull: bool,
+    /// Whether frames also keep the raw, culled and priority images ([`RenderCache::stage`]);
+    /// off by default, as they cost a pass each.
+    pub stages: bool,
 }
 
 /// Samples per pixel cycle through this many strata per axis (the final render's default).
@@ -127,7 +140,82 @@ const STRATA: u32 = 4;
 const BAYER: [u32; 16] = [0, 10, 2, 8, 5, 15, 7, 13, 1, 11, 3, 9, 4, 14, 6, 12];
 
 const NONE: u32 = u32::MAX;
+/// A pixel's entry in the z-buffer.
+#[derive(Clone, Copy, Debug)]
+struct Shown {
+    /// Depth along the view axis (infinite when empty).
+    z: f32,
+    /// The point's index ([`NONE`] when empty).
+    point: u32,
+    color: Rgb,
+    age: u32,
+    view_dependent: bool,
+}
+
+impl Shown {
+    const EMPTY: Shown = Shown {
+        z: f32::INFINITY,
+        point: NONE,
+        color: Rgb::ZERO,
+        age: 0,
+        view_dependent: false,
+    };
+}
+
+/// Side of the square tiles whose point counts let hole filling skip large empty areas.
+const TILE: usize = 8;
+
+/// Work unit of the parallel passes over pixels.
+const CHUNK: usize = 16 * 1024;
 const NEVER: u64 = u64::MAX;
+
+/// [`CameraRig::project`] with its constants folded and the pixel index computed: the
+/// per-point passes project up to 1.25 points per pixel each frame.
+#[derive(Clone, Copy)]
+struct Projector {
+    eye: Vec3,
+    forward: Vec3,
+    /// `right` and `up` scaled to pixels at unit depth.
+    right: Vec3,
+    up: Vec3,
+    half: Vec2,
+    size: Vec2,
+    width: usize,
+}
+
+impl Projector {
+    fn new(rig: &CameraRig) -> Self {
+        let size = Vec2::new(rig.width as f32, rig.height as f32);
+        let half = 0.5 * size;
+        let aspect = size.x / size.y;
+        Projector {
+            eye: rig.eye,
+            forward: rig.forward,
+            right: rig.right * (half.x / (rig.tan_half * aspect)),
+            up: rig.up * (half.y / rig.tan_half),
+            half,
+            size,
+            width: rig.width as usize,
+        }
+    }
+
+    /// The pixel (row-major index) `p` projects to, and its depth along the view axis.
+    #[inline]
+    fn pixel(&self, p: Vec3) -> Option<(usize, f32)> {
+        let d = p - self.eye;
+        let z = d.dot(self.forward);
+        // Behind the eye, or NaN.
+        if z.is_nan() || z <= 0.0 {
+            return None;
+        }
+        let iz = 1.0 / z;
+        let x = self.half.x + d.dot(self.right) * iz;
+        let y = self.half.y - d.dot(self.up) * iz;
+        // NaN fails every comparison, so it lands nowhere.
+        (x >= 0.0 && y >= 0.0 && x < self.size.x && y < self.size.y)
+            .then(|| (y as usize * self.width + x as usize, z))
+    }
+}
 
 impl RenderCache {
     /// An empty cache for `width x height` frames.
@@ -137,34 +225,45 @@ impl RenderCache {
             width,
             height,
             capacity: ((n as f32 * CAPACITY_FACTOR) as usize).max(1),
-            points: Vec::new(),
+            pos: Vec::new(),
+            age: Vec::new(),
+            color: Vec::new(),
+            hit: Vec::new(),
+            pix: Vec::new(),
             epoch: 0,
-            zbuf: vec![(f32::INFINITY, NONE); n],
-            raw: vec![Rgb::ZERO; n],
-            culled: vec![Rgb::ZERO; n],
+            zbuf: vec![Shown::EMPTY; n],
             image: vec![Rgb::ZERO; n],
             priority: vec![0.0; n],
             visits: vec![0; n],
             sampled_at: vec![NEVER; n],
             accum: vec![(Rgb::ZERO, 0); n],
             last_view: None,
-            zbuf_before: Vec::new(),
-            fill_color: Vec::new(),
-            fill_depth: Vec::new(),
+            raw: Vec::new(),
+            culled: Vec::new(),
+            priority_image: Vec::new(),
+            covered: Vec::new(),
+            row_sums: Vec::new(),
+            tiles: Vec::new(),
             frame: 0,
             seed,
             depth_cull: true,
+            stages: false,
         }
     }
 
     /// Points held.
     pub fn len(&self) -> usize {
-        self.points.len()
+        self.pos.len()
     }
 
     /// True when the cache holds no point.
     pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
+        self.pos.is_empty()
+    }
+
+    /// Frame size.
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
     }
 
     /// One frame seen from `rig`, with `next` the camera extrapolated one frame ahead;
@@ -191,24 +290,484 @@ impl RenderCache {
             st.recoloured = self.recolour(snapshot);
             self.epoch = snapshot.epoch();
         }
-        for p in &mut self.points {
-            p.age = p.age.saturating_add(1);
-        }
-        self.points.retain(|p| p.age < MAX_AGE);
-        st.points = self.points.len();
+        self.age_and_evict();
         st.projected = self.project(rig);
-        st.culled = self.cull();
+        st.points = self.pos.len();
+        if self.stages {
+            self.raw = self.zbuf_colours();
+        }
+        if self.depth_cull {
+            st.culled = self.cull();
+        }
+        if self.stages {
+            self.culled = self.zbuf_colours();
+        }
+        if moving {
+            self.predict_coverage(next);
+        }
+        self.prioritise(moving);
+        let pixels = self.choose(budget);
+        st.requested = pixels.len();
+        let t0 = std::time::Instant::now();
+        let samples = self.shade(&pixels, rig, next, shader);
+        st.shade_ms = t0.elapsed().as_secs_f64() * 1e3;
+        st.traced = samples.len();
+        let frame = self.frame;
+        let mut fresh = Vec::with_capacity(samples.len());
+        for (&(pix, use_next), (c, hit)) in pixels.iter().zip(samples) {
+            self.visits[pix as usize] += 1;
+            self.sampled_at[pix as usize] = frame;
+            if !use_next {
+                let a = &mut self.accum[pix as usize];
+                a.0 += c;
+                a.1 += 1;
+            }
+            if let Some(h) = hit {
+                fresh.push((c, h));
+            }
+        }
+        // Show this frame's samples at once (they are the freshest information): the new
+        // points are first hits from this camera, visible where they land, so they go
+        // straight into the z-buffer; points they replace leave it.
+        let slots = self.place(fresh);
+        self.splat(rig, &slots);
         let (filled, empty) = self.interpolate();
         st.filled = filled;
         st.empty = empty;
-        let predicted = self.predicted_holes(next);
-        self.prioritise(moving, &predicted);
-        let pixels = self.choose(budget);
-        st.requested = pixels.len();
+        st.fresh = self.fresh_fraction();
+        self.frame += 1;
+        st
+    }
+
+    /// The displayed image, row-major.
+    pub fn image(&self) -> &[Rgb] {
+        &self.image
+    }
+
+    /// The image of a stage, row-major; `None` for the intermediate stages unless
+    /// [`RenderCache::stages`] was set during the last frame.
+    pub fn stage(&self, stage: Stage) -> Option<&[Rgb]> {
+        let n = self.image.len();
+        let kept = |v: &'_ Vec<Rgb>| (v.len() == n).then_some(());
+        match stage {
+            Stage::Final => Some(&self.image),
+            Stage::Raw => kept(&self.raw).map(|_| &self.raw[..]),
+            Stage::Culled => kept(&self.culled).map(|_| &self.culled[..]),
+            Stage::Priority => kept(&self.priority_image).map(|_| &self.priority_image[..]),
+        }
+    }
+
+    fn recolour(&mut self, snap: &Snapshot) -> usize {
+        let mut n = 0;
+        for ((hit, color), age) in self.hit.iter().zip(&mut self.color).zip(&mut self.age) {
+            if hit.view_dependent {
+                // Its colour came from rays through the old solution: sample it again soon.
+                *age = (*age).max(MAX_AGE / 2);
+            } else {
+                *color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Ages every point and drops those reaching [`MAX_AGE`].
+    fn age_and_evict(&mut self) {
+        let mut kept = 0;
+        for i in 0..self.pos.len() {
+            let age = self.age[i] + 1;
+            if age >= MAX_AGE {
+                continue;
+            }
+            if kept != i {
+                self.pos[kept] = self.pos[i];
+                self.color[kept] = self.color[i];
+                self.hit[kept] = self.hit[i];
+            }
+            self.age[kept] = age;
+            kept += 1;
+        }
+        self.pos.truncate(kept);
+        self.age.truncate(kept);
+        self.color.truncate(kept);
+        self.hit.truncate(kept);
+        self.pix.truncate(kept);
+    }
+
+    /// Projects every point into the z-buffer (exact depth ties go to the lower index) and
+    /// notes the pixel it fell on; returns the pixels covered. Serial: scattered stores to
+    /// the z-buffer ran at twice the speed of atomic minima that would let it run in parallel
+    /// (1.1 against 2.3 ms for 384 k points at 640x480 on one thread), and the pass is
+    /// bound by memory, not arithmetic.
+    fn project(&mut self, rig: &CameraRig) -> usize {
+        self.zbuf.fill(Shown::EMPTY);
+        let proj = Projector::new(rig);
+        for (i, (p, px)) in self.pos.iter().zip(&mut self.pix).enumerate() {
+            *px = match proj.pixel(*p) {
+                Some((k, z)) => {
+                    if z < self.zbuf[k].z {
+                        self.zbuf[k] = Shown {
+                            z,
+                            point: i as u32,
+                            color: self.color[i],
+                            age: self.age[i],
+                            view_dependent: self.hit[i].view_dependent,
+                        };
+                    }
+                    k as u32
+                }
+                None => NONE,
+            };
+        }
+        self.zbuf.iter().filter(|z| z.point != NONE).count()
+    }
+
+    /// The colour of the point each pixel shows (black where none).
+    fn zbuf_colours(&self) -> Vec<Rgb> {
+        self.zbuf.iter().map(|s| s.color).collect()
+    }
+
+    /// Stores new points, in free capacity first, then over the oldest points (ties: the
+    /// lowest index); returns their slots. Replaced points leave the z-buffer.
+    fn place(&mut self, fresh: Vec<(Rgb, FirstHit)>) -> Vec<usize> {
+        let len = self.pos.len();
+        let free = self.capacity.saturating_sub(len).min(fresh.len());
+        let over = (fresh.len() - free).min(len);
+        let mut slots: Vec<usize> = (len..len + free).collect();
+        if over > 0 {
+            // Ages are below MAX_AGE: count them to find the age `t` at which the `over`
+            // oldest points end, then take every older point and the first ones of age `t`.
+            let mut count = [0usize; MAX_AGE as usize];
+            for &a in &self.age {
+                count[a as usize] += 1;
+            }
+            let (mut older, mut t) = (0, 0);
+            for a in (0..MAX_AGE as usize).rev() {
+                if older + count[a] >= over {
+                    t = a as u32;
+                    break;
+                }
+                older += count[a];
+            }
+            let mut ties = over - older;
+            for i in 0..len {
+                let a = self.age[i];
+                if a > t || (a == t && ties > 0) {
+                    if a == t {
+                        ties -= 1;
+                    }
+                    slots.push(i);
+                    let k = self.pix[i];
+                    if k != NONE && self.zbuf[k as usize].point == i as u32 {
+                        self.zbuf[k as usize] = Shown::EMPTY;
+                    }
+                }
+            }
+        }
+        slots.truncate(fresh.len());
+        for (&slot, (c, h)) in slots.iter().zip(fresh) {
+            if slot < self.pos.len() {
+                self.pos[slot] = h.point;
+                self.age[slot] = 0;
+                self.color[slot] = c;
+                self.hit[slot] = h;
+                self.pix[slot] = NONE;
+            } else {
+                self.pos.push(h.point);
+                self.age.push(0);
+                self.color.push(c);
+                self.hit.push(h);
+                self.pix.push(NONE);
+            }
+        }
+        slots
+    }
+
+    /// Puts the points in `slots` (new samples) into the z-buffer where they land: each is a
+    /// first hit from `rig`, so it is what that pixel sees.
+    fn splat(&mut self, rig: &CameraRig, slots: &[usize]) {
+        let proj = Projector::new(rig);
+        for &i in slots {
+            let Some((k, z)) = proj.pixel(self.pos[i]) else {
+                continue;
+            };
+            self.zbuf[k] = Shown {
+                z,
+                point: i as u32,
+                color: self.color[i],
+                age: 0,
+                view_dependent: self.hit[i].view_dependent,
+            };
+            self.pix[i] = k as u32;
+            if self.stages {
+                self.culled[k] = self.color[i];
+            }
+        }
+    }
+
+    /// Removes from the z-buffer points much farther than their neighbours' mean depth, the
+    /// neighbourhood read as it was before the pass (one pass: on the depth-cull test's scene
+    /// two passes leaked 4 pixels, four 5, one 2). The 3x3 sums are separable: row sums
+    /// first, then three of them per pixel; rows run in parallel.
+    fn cull(&mut self) -> usize {
+        let (w, h) = (self.width as usize, self.height as usize);
+        self.row_sums.resize(w * h, (0.0, 0));
+        self.zbuf
+            .par_chunks(w)
+            .zip(self.row_sums.par_chunks_mut(w))
+            .for_each(|(row, sums)| {
+                for (x, s) in sums.iter_mut().enumerate() {
+                    *s = (0.0, 0);
+                    for p in &row[x.saturating_sub(1)..(x + 2).min(w)] {
+                        if p.point != NONE {
+                            s.0 += p.z;
+                            s.1 += 1;
+                        }
+                    }
+                }
+            });
+        let sums = &self.row_sums;
+        self.zbuf
+            .par_chunks_mut(w)
+            .enumerate()
+            .map(|(y, row)| {
+                let mut culled = 0;
+                for (x, zi) in row.iter_mut().enumerate() {
+                    if zi.point == NONE {
+                        continue;
+                    }
+                    let z = zi.z;
+                    // The centre is in its own row's sum: take it out.
+                    let (mut sum, mut n) = (-z, -1);
+                    for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                        let s = sums[yy * w + x];
+                        sum += s.0;
+                        n += s.1;
+                    }
+                    if n > 0 && z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
+                        *zi = Shown::EMPTY;
+                        culled += 1;
+                    }
+                }
+                culled
+            })
+            .sum()
+    }
+
+    /// Fills holes and writes the displayed image: a still view's running mean where it
+    /// has one, else the pixel's point, else the 3x3 weighted filter (4 centre, 2 edge, 1
+    /// corner) over the neighbours' points, else, where no 3x3 neighbour has a point, the
+    /// 7x7 mean (the prefilter). Both take only the neighbours within the depth tolerance of
+    /// the nearest one, so that a hole the depth cull opened in a near surface is filled from
+    /// that surface, not from what lies behind it. Point counts per 8x8 tile let a pixel far
+    /// inside a hole (the background) skip the 7x7 window. Rows run in parallel on the
+    /// current pool. Returns (pixels filled, pixels left empty).
+    fn interpolate(&mut self) -> (usize, usize) {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+        self.tiles.clear();
+        self.tiles.resize(tw * th, 0);
+        for (y, row) in self.zbuf.chunks(w).enumerate() {
+            let tiles = &mut self.tiles[(y / TILE) * tw..(y / TILE + 1) * tw];
+            for (x, p) in row.iter().enumerate() {
+                tiles[x / TILE] += (p.point != NONE) as u32;
+            }
+        }
+        let (zbuf, accum, tiles) = (&self.zbuf, &self.accum, &self.tiles);
+        // Whether any point lies in the tiles the 7x7 window around (x, y) touches.
+        let near_points = |x: usize, y: usize| {
+            let (x0, x1) = (x.saturating_sub(3) / TILE, (x + 3).min(w - 1) / TILE);
+            let (y0, y1) = (y.saturating_sub(3) / TILE, (y + 3).min(h - 1) / TILE);
+            (y0..=y1).any(|ty| (x0..=x1).any(|tx| tiles[ty * tw + tx] > 0))
+        };
+        let counts: Vec<(usize, usize)> = self
+            .image
+            .par_chunks_mut(w)
+            .enumerate()
+            .map(|(y, row)| {
+                let (mut filled, mut empty) = (0, 0);
+                for (x, px) in row.iter_mut().enumerate() {
+                    let k = y * w + x;
+                    let a = accum[k];
+                    if zbuf[k].point != NONE {
+                        *px = zbuf[k].color;
+                    } else {
+                        // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
+                        let weight = |d: usize| [4.0, 2.0, 1.0][d];
+                        let fill = window_mean(zbuf, w, h, (x, y), 1, weight).or_else(|| {
+                            near_points(x, y)
+                                .then(|| window_mean(zbuf, w, h, (x, y), 3, |_| 1.0))
+                                .flatten()
+                        });
+                        match fill {
+                            Some(c) => {
+                                *px = c;
+                                filled += 1;
+                            }
+                            None => {
+                                *px = Rgb::ZERO;
+                                empty += 1;
+                            }
+                        }
+                    }
+                    if a.1 > 0 {
+                        *px = a.0 / a.1 as f32;
+                    }
+                }
+                (filled, empty)
+            })
+            .collect();
+        counts
+            .into_iter()
+            .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+    }
+
+    /// Fraction of pixels showing a young point, or whose recent sample saw nothing
+    /// (background).
+    fn fresh_fraction(&self) -> f64 {
         let frame = self.frame;
-        let (w, seed) = (self.width, self.seed);
+        let fresh: usize = self
+            .zbuf
+            .par_chunks(CHUNK)
+            .zip(self.sampled_at.par_chunks(CHUNK))
+            .map(|(z, at)| {
+                z.iter()
+                    .zip(at)
+                    .filter(|(z, &at)| {
+                        if z.point != NONE {
+                            z.age < FRESH_AGE
+                        } else {
+                            at != NEVER && frame - at < FRESH_AGE as u64
+                        }
+                    })
+                    .count()
+            })
+            .sum();
+        fresh as f64 / self.zbuf.len() as f64
+    }
+
+    /// Marks the pixels some point covers under `next` (the camera one frame ahead); the
+    /// others are holes about to open.
+    fn predict_coverage(&mut self, next: &CameraRig) {
+        self.covered.clear();
+        self.covered.resize(self.zbuf.len(), false);
+        let proj = Projector::new(next);
+        for &p in &self.pos {
+            if let Some((k, _)) = proj.pixel(p) {
+                self.covered[k] = true;
+            }
+        }
+    }
+
+    /// The priority of every pixel, in parallel over chunks of pixels.
+    fn prioritise(&mut self, moving: bool) {
+        let frame = self.frame;
+        let (zbuf, sampled_at, covered) = (&self.zbuf, &self.sampled_at, &self.covered);
+        self.priority
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                for (j, pr) in out.iter_mut().enumerate() {
+                    let k = c * CHUNK + j;
+                    let p = zbuf[k];
+                    *pr = if p.point == NONE {
+                        // An empty pixel is urgent, unless its last sample saw nothing
+                        // (background): then it ages like a point on the same scale, or it
+                        // would take the budget from the scene's points.
+                        let at = sampled_at[k];
+                        if at == NEVER {
+                            1.0
+                        } else {
+                            ((frame - at) as f32 / MAX_AGE as f32).min(0.99)
+                        }
+                    } else {
+                        let vd = if moving && p.view_dependent { 0.5 } else { 0.0 };
+                        (p.age as f32 / MAX_AGE as f32 + vd).min(0.99)
+                    };
+                    // Holes about to open under the moving camera (a still one predicts
+                    // only the background, which would take the whole budget).
+                    if moving && !covered[k] {
+                        *pr = pr.max(0.9);
+                    }
+                }
+            });
+        if self.stages {
+            self.priority_image.clear();
+            self.priority_image
+                .extend(self.priority.iter().map(|&p| Rgb::splat(p.min(1.0))));
+        }
+    }
+
+    /// The `budget` highest-priority pixels, in pixel order, and whether each is sampled
+    /// from the predicted camera (a hole that is about to open). Priorities are ranked by a
+    /// histogram of [`PRIORITY_LEVELS`] levels; within the level where the budget ends,
+    /// pixels are taken by a per-frame hash, so that equal priorities spread over the image.
+    fn choose(&self, budget: usize) -> Vec<(u32, bool)> {
+        let budget = budget.min(self.priority.len());
+        if budget == 0 {
+            return Vec::new();
+        }
+        let level = |p: f32| (p.clamp(0.0, 1.0) * (PRIORITY_LEVELS - 1) as f32) as usize;
+        let hist = self
+            .priority
+            .par_chunks(CHUNK)
+            .map(|c| {
+                let mut hist = vec![0usize; PRIORITY_LEVELS];
+                for &p in c {
+                    hist[level(p)] += 1;
+                }
+                hist
+            })
+            .reduce_with(|mut a, b| {
+                a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+                a
+            })
+            .unwrap_or_default();
+        let (mut above, mut t) = (0, 0);
+        for l in (0..PRIORITY_LEVELS).rev() {
+            if above + hist[l] >= budget {
+                t = l;
+                break;
+            }
+            above += hist[l];
+        }
+        let salt = self.frame.wrapping_mul(0x2545_f491_4f6c_dd1d);
+        let mut chosen: Vec<u32> = Vec::with_capacity(budget);
+        let mut ties: Vec<(u64, u32)> = Vec::with_capacity(hist[t]);
+        for (k, &p) in self.priority.iter().enumerate() {
+            match level(p).cmp(&t) {
+                std::cmp::Ordering::Greater => chosen.push(k as u32),
+                std::cmp::Ordering::Equal => ties.push((hash(k as u64 ^ salt), k as u32)),
+                std::cmp::Ordering::Less => {}
+            }
+        }
+        let need = budget - above;
+        if need < ties.len() {
+            ties.select_nth_unstable(need);
+        }
+        chosen.extend(ties[..need].iter().map(|&(_, k)| k));
+        chosen.sort_unstable();
+        chosen
+            .into_iter()
+            .map(|k| {
+                let k_ = k as usize;
+                (k, self.zbuf[k_].point != NONE && self.priority[k_] >= 0.9)
+            })
+            .collect()
+    }
+
+    /// Shades one sample per chosen pixel, jittered to the pixel's next stratum, on the
+    /// current pool; pixel k uses stream k of a per-frame seed.
+    fn shade(
+        &self,
+        pixels: &[(u32, bool)],
+        rig: &CameraRig,
+        next: &CameraRig,
+        shader: &Shader,
+    ) -> Vec<(Rgb, Option<FirstHit>)> {
+        let (w, frame, seed) = (self.width, self.frame, self.seed);
         let visits = &self.visits;
-        let samples: Vec<(Rgb, Option<FirstHit>)> = pixels
+        pixels
             .par_iter()
             .map(|&(pix, use_next)| {
                 let (x, y) = (pix % w, pix / w);
@@ -224,423 +783,43 @@ impl RenderCache {
                 let mut fs = FullStats::default();
                 shader.shade(cam.ray(p), &mut rng, &mut fs)
             })
-            .collect();
-        for (&(pix, use_next), (c, _)) in pixels.iter().zip(&samples) {
-            self.visits[pix as usize] += 1;
-            self.sampled_at[pix as usize] = frame;
-            if !use_next {
-                let a = &mut self.accum[pix as usize];
-                a.0 += *c;
-                a.1 += 1;
-            }
-        }
-        st.traced = samples.len();
-        let fresh: Vec<CachePoint> = samples
-            .into_iter()
-            .filter_map(|(c, hit)| {
-                hit.map(|h| CachePoint {
-                    pos: h.point,
-                    color: c,
-                    age: 0,
-                    hit: h,
-                })
-            })
-            .collect();
-        // Show this frame's samples at once (they are the freshest information): the new
-        // points are first hits from this camera, visible where they land, so they go
-        // straight into the z-buffer; points they replace leave it.
-        let slots = self.place(fresh);
-        self.splat(rig, &slots);
-        let (filled, empty) = self.interpolate();
-        st.filled = filled;
-        st.empty = empty;
-        // Fresh: a young point, or a pixel whose recent sample saw nothing (background).
-        let fresh = self
-            .zbuf
-            .iter()
-            .zip(&self.sampled_at)
-            .filter(|(z, &at)| {
-                if z.1 != NONE {
-                    self.points[z.1 as usize].age < FRESH_AGE
-                } else {
-                    at != NEVER && frame - at < FRESH_AGE as u64
-                }
-            })
-            .count();
-        st.fresh = fresh as f64 / (self.width * self.height) as f64;
-        for (px, a) in self.image.iter_mut().zip(&self.accum) {
-            if a.1 > 0 {
-                *px = a.0 / a.1 as f32;
-            }
-        }
-        self.frame += 1;
-        st
-    }
-
-    /// The image of a stage, row-major.
-    pub fn image(&self, stage: Stage) -> Vec<Rgb> {
-        match stage {
-            Stage::Final => self.image.clone(),
-            Stage::Raw => self.raw.clone(),
-            Stage::Culled => self.culled.clone(),
-            Stage::Priority => self
-                .priority
-                .iter()
-                .map(|&p| Rgb::splat(p.min(1.0)))
-                .collect(),
-        }
-    }
-
-    fn recolour(&mut self, snap: &Snapshot) -> usize {
-        let mut n = 0;
-        for p in &mut self.points {
-            if p.hit.view_dependent {
-                // Its colour came from rays through the old solution: sample it again soon.
-                p.age = p.age.max(MAX_AGE / 2);
-            } else {
-                p.color = snap.smooth_radiance(p.hit.object, p.hit.side as usize, p.hit.uv);
-                n += 1;
-            }
-        }
-        n
-    }
-
-    /// Stores new points, in free capacity first, then over the oldest points (ties: the
-    /// lowest index); returns their slots. Replaced points leave the z-buffer.
-    fn place(&mut self, fresh: Vec<CachePoint>) -> Vec<usize> {
-        let free = self
-            .capacity
-            .saturating_sub(self.points.len())
-            .min(fresh.len());
-        let over = fresh.len() - free;
-        let mut slots: Vec<usize> = (self.points.len()..self.points.len() + free).collect();
-        if over > 0 {
-            let mut order: Vec<(u32, usize)> = self
-                .points
-                .iter()
-                .enumerate()
-                .map(|(i, p)| (p.age, i))
-                .collect();
-            let over = over.min(order.len());
-            if over > 0 {
-                order.select_nth_unstable_by(over - 1, |a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-                let mut old: Vec<usize> = order[..over].iter().map(|&(_, i)| i).collect();
-                old.sort_unstable();
-                let mut gone = vec![false; self.points.len()];
-                for &i in &old {
-                    gone[i] = true;
-                }
-                for z in &mut self.zbuf {
-                    if z.1 != NONE && gone[z.1 as usize] {
-                        *z = (f32::INFINITY, NONE);
-                    }
-                }
-                slots.extend(old);
-            }
-        }
-        let mut it = fresh.into_iter();
-        for &slot in &slots {
-            let Some(p) = it.next() else { break };
-            if slot < self.points.len() {
-                self.points[slot] = p;
-            } else {
-                self.points.push(p);
-            }
-        }
-        slots.truncate(slots.len().min(self.points.len()));
-        slots
-    }
-
-    /// Projects every point into the z-buffer; returns the pixels covered.
-    fn project(&mut self, rig: &CameraRig) -> usize {
-        self.zbuf.fill((f32::INFINITY, NONE));
-        let w = self.width as usize;
-        for (i, p) in self.points.iter().enumerate() {
-            let Some((px, z)) = rig.project(p.pos) else {
-                continue;
-            };
-            if px.x < 0.0 || px.y < 0.0 || px.x >= self.width as f32 || px.y >= self.height as f32 {
-                continue;
-            }
-            let k = px.y as usize * w + px.x as usize;
-            // Ties go to the younger point (fresher colour).
-            let better = z < self.zbuf[k].0
-                || (z == self.zbuf[k].0
-                    && self.zbuf[k].1 != NONE
-                    && p.age < self.points[self.zbuf[k].1 as usize].age);
-            if better {
-                self.zbuf[k] = (z, i as u32);
-            }
-        }
-        for (k, z) in self.zbuf.iter().enumerate() {
-            self.raw[k] = if z.1 == NONE {
-                Rgb::ZERO
-            } else {
-                self.points[z.1 as usize].color
-            };
-        }
-        self.zbuf.iter().filter(|z| z.1 != NONE).count()
-    }
-
-    /// Puts the points in `slots` (new samples) into the z-buffer and the culled image where
-    /// they land: each is a first hit from `rig`, so it is what that pixel sees.
-    fn splat(&mut self, rig: &CameraRig, slots: &[usize]) {
-        let w = self.width as usize;
-        for &i in slots {
-            let p = &self.points[i];
-            let Some((px, z)) = rig.project(p.pos) else {
-                continue;
-            };
-            if px.x < 0.0 || px.y < 0.0 || px.x >= self.width as f32 || px.y >= self.height as f32 {
-                continue;
-            }
-            let k = px.y as usize * w + px.x as usize;
-            self.zbuf[k] = (z, i as u32);
-            self.culled[k] = p.color;
-        }
-    }
-
-    /// Removes from the z-buffer points much farther than their neighbours' mean depth (one
-    /// pass: on the depth-cull test's scene two passes leaked 4 pixels, four 5, one 2).
-    fn cull(&mut self) -> usize {
-        let n = if self.depth_cull { self.cull_pass() } else { 0 };
-        for (k, z) in self.zbuf.iter().enumerate() {
-            self.culled[k] = if z.1 == NONE {
-                Rgb::ZERO
-            } else {
-                self.points[z.1 as usize].color
-            };
-        }
-        n
-    }
-
-    fn cull_pass(&mut self) -> usize {
-        let (w, h) = (self.width as i32, self.height as i32);
-        // The cull reads the z-buffer as it was before this pass (a scratch kept between
-        // frames, not a new allocation per frame).
-        let mut old = std::mem::take(&mut self.zbuf_before);
-        old.clone_from(&self.zbuf);
-        let mut culled = 0;
-        for y in 0..h {
-            for x in 0..w {
-                let k = (y * w + x) as usize;
-                let (z, i) = old[k];
-                if i == NONE {
-                    continue;
-                }
-                let (mut sum, mut n) = (0.0f32, 0);
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let (xx, yy) = (x + dx, y + dy);
-                        if (dx, dy) == (0, 0) || xx < 0 || yy < 0 || xx >= w || yy >= h {
-                            continue;
-                        }
-                        let (zz, j) = old[(yy * w + xx) as usize];
-                        if j != NONE {
-                            sum += zz;
-                            n += 1;
-                        }
-                    }
-                }
-                if n > 0 && z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
-                    self.zbuf[k] = (f32::INFINITY, NONE);
-                    culled += 1;
-                }
-            }
-        }
-        self.zbuf_before = old;
-        culled
-    }
-
-    /// Fills holes: a 7x7 prefilter where no 3x3 neighbour has a point, then the 3x3
-    /// weighted filter (4 centre, 2 edge, 1 corner). Both take only the neighbours within the
-    /// depth tolerance of the nearest one, so that a hole the depth cull opened in a near
-    /// surface is filled from that surface, not from what lies behind it. Rows run in
-    /// parallel on the current pool. Returns (pixels filled, pixels left empty).
-    fn interpolate(&mut self) -> (usize, usize) {
-        let (w, h) = (self.width as i32, self.height as i32);
-        let wu = w as usize;
-        self.fill_depth.clear();
-        self.fill_depth.extend(self.zbuf.iter().map(|z| z.0));
-        self.fill_color.clone_from(&self.culled);
-        // 7x7 prefilter, for pixels with no 3x3 neighbour at all.
-        let (color, depth) = (&self.culled, &self.fill_depth);
-        let pre: Vec<(usize, Rgb, f32)> = (0..h)
-            .into_par_iter()
-            .flat_map_iter(|y| {
-                (0..w).filter_map(move |x| {
-                    let k = (y * w + x) as usize;
-                    if depth[k].is_finite() || window(depth, w, h, x, y, 1).is_some() {
-                        return None;
-                    }
-                    nearest_mean(color, depth, w, h, x, y, 3, |_, _| 1.0).map(|(c, d)| (k, c, d))
-                })
-            })
-            .collect();
-        for &(k, c, d) in &pre {
-            self.fill_color[k] = c;
-            self.fill_depth[k] = d;
-        }
-        let (color, depth, zbuf) = (&self.fill_color, &self.fill_depth, &self.zbuf);
-        let counts: Vec<(usize, usize)> = self
-            .image
-            .par_chunks_mut(wu)
-            .enumerate()
-            .map(|(y, row)| {
-                let (mut filled, mut empty) = (0, 0);
-                for (x, px) in row.iter_mut().enumerate() {
-                    let k = y * wu + x;
-                    if zbuf[k].1 != NONE {
-                        *px = color[k];
-                        continue;
-                    }
-                    let weight = |dx: i32, dy: i32| [4.0, 2.0, 1.0][(dx.abs() + dy.abs()) as usize];
-                    match nearest_mean(color, depth, w, h, x as i32, y as i32, 1, weight) {
-                        Some((c, _)) => {
-                            *px = c;
-                            filled += 1;
-                        }
-                        None => {
-                            *px = Rgb::ZERO;
-                            empty += 1;
-                        }
-                    }
-                }
-                (filled, empty)
-            })
-            .collect();
-        counts
-            .into_iter()
-            .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
-    }
-
-    /// Pixels (under `next`) that no point covers: holes about to open.
-    fn predicted_holes(&self, next: &CameraRig) -> Vec<bool> {
-        let (w, h) = (self.width as usize, self.height as usize);
-        let mut covered = vec![false; w * h];
-        for p in &self.points {
-            if let Some((px, _)) = next.project(p.pos) {
-                if px.x >= 0.0 && px.y >= 0.0 && px.x < w as f32 && px.y < h as f32 {
-                    covered[px.y as usize * w + px.x as usize] = true;
-                }
-            }
-        }
-        covered.iter().map(|c| !c).collect()
-    }
-
-    fn prioritise(&mut self, moving: bool, predicted: &[bool]) {
-        let frame = self.frame;
-        for (k, z) in self.zbuf.iter().enumerate() {
-            self.priority[k] = if z.1 == NONE {
-                // An empty pixel is urgent, unless its last sample saw nothing (background):
-                // then it ages like a point on the same scale, or it would take the budget
-                // from the scene's points.
-                let at = self.sampled_at[k];
-                if at == NEVER {
-                    1.0
-                } else {
-                    ((frame - at) as f32 / MAX_AGE as f32).min(0.99)
-                }
-            } else {
-                let p = &self.points[z.1 as usize];
-                let age = p.age as f32 / MAX_AGE as f32;
-                let vd = if moving && p.hit.view_dependent {
-                    0.5
-                } else {
-                    0.0
-                };
-                (age + vd).min(0.99)
-            };
-            // Holes about to open under the moving camera (a still one predicts only the
-            // background, which would take the whole budget).
-            if moving && predicted[k] {
-                self.priority[k] = self.priority[k].max(0.9);
-            }
-        }
-    }
-
-    /// The `budget` highest-priority pixels (ties broken by a per-frame hash, so that equal
-    /// priorities spread over the image), and whether each is sampled from the predicted
-    /// camera (a hole that is about to open).
-    fn choose(&self, budget: usize) -> Vec<(u32, bool)> {
-        let frame = self.frame;
-        let mut order: Vec<(u32, f32, u64)> = self
-            .priority
-            .iter()
-            .enumerate()
-            .map(|(k, &p)| {
-                (
-                    k as u32,
-                    p,
-                    hash(k as u64 ^ frame.wrapping_mul(0x2545_f491_4f6c_dd1d)),
-                )
-            })
-            .collect();
-        let budget = budget.min(order.len());
-        if budget == 0 {
-            return Vec::new();
-        }
-        order.select_nth_unstable_by(budget - 1, |a, b| b.1.total_cmp(&a.1).then(a.2.cmp(&b.2)));
-        let mut chosen: Vec<(u32, bool)> = order[..budget]
-            .iter()
-            .map(|&(k, _, _)| {
-                (
-                    k,
-                    self.zbuf[k as usize].1 != NONE && self.priority[k as usize] >= 0.9,
-                )
-            })
-            .collect();
-        chosen.sort_unstable();
-        chosen
+            .collect()
     }
 }
 
-/// The weighted mean colour, and the depth, of the pixels in the (2r+1)^2 window around
-/// (x, y) whose depth is within the tolerance of the window's nearest; `None` when the
-/// window holds no pixel with a depth.
-#[allow(clippy::too_many_arguments)]
-fn nearest_mean(
-    color: &[Rgb],
-    depth: &[f32],
-    w: i32,
-    h: i32,
-    x: i32,
-    y: i32,
-    r: i32,
-    weight: impl Fn(i32, i32) -> f32,
-) -> Option<(Rgb, f32)> {
-    let near = window(depth, w, h, x, y, r)?;
+/// The weighted mean colour of the points shown in the (2r+1)^2 window around `at`, clipped
+/// to the image, whose depth is within the tolerance of the nearest point there; `weight`
+/// takes the Manhattan distance. `None` when the window holds no point.
+fn window_mean(
+    zbuf: &[Shown],
+    w: usize,
+    h: usize,
+    (x, y): (usize, usize),
+    r: usize,
+    weight: impl Fn(usize) -> f32,
+) -> Option<Rgb> {
+    let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+    let rows = || {
+        (y.saturating_sub(r)..(y + r + 1).min(h)).map(|yy| (yy, &zbuf[yy * w + x0..yy * w + x1]))
+    };
+    let near = rows()
+        .flat_map(|(_, row)| row.iter())
+        .fold(f32::INFINITY, |a, p| a.min(p.z));
+    if !near.is_finite() {
+        return None;
+    }
+    let limit = near * (1.0 + DEPTH_TOLERANCE);
     let (mut sum, mut wsum) = (Rgb::ZERO, 0.0f32);
-    for dy in -r..=r {
-        for dx in -r..=r {
-            let (xx, yy) = (x + dx, y + dy);
-            if xx < 0 || yy < 0 || xx >= w || yy >= h {
-                continue;
-            }
-            let k = (yy * w + xx) as usize;
-            if depth[k] <= near * (1.0 + DEPTH_TOLERANCE) {
-                let wt = weight(dx, dy);
-                sum += color[k] * wt;
+    for (yy, row) in rows() {
+        for (i, p) in row.iter().enumerate() {
+            if p.z <= limit {
+                let wt = weight((x0 + i).abs_diff(x) + yy.abs_diff(y));
+                sum += p.color * wt;
                 wsum += wt;
             }
         }
     }
-    (wsum > 0.0).then(|| (sum / wsum, near))
-}
-
-/// The nearest finite depth in the (2r+1)^2 window around (x, y), the centre excluded.
-fn window(depth: &[f32], w: i32, h: i32, x: i32, y: i32, r: i32) -> Option<f32> {
-    let mut near = f32::INFINITY;
-    for dy in -r..=r {
-        for dx in -r..=r {
-            let (xx, yy) = (x + dx, y + dy);
-            if (dx, dy) == (0, 0) || xx < 0 || yy < 0 || xx >= w || yy >= h {
-                continue;
-            }
-            near = near.min(depth[(yy * w + xx) as usize]);
-        }
-    }
-    near.is_finite().then_some(near)
+    (wsum > 0.0).then(|| sum / wsum)
 }
 
 fn hash(mut x: u64) -> u64 {

@@ -5,7 +5,7 @@ use radcast::imaging::{compare, Image};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{self, FullParams, Shader};
 use radcast::render::CameraRig;
-use radcast::rendercache::{RenderCache, Stage};
+use radcast::rendercache::RenderCache;
 use radcast::scene::Scene;
 use std::path::Path;
 
@@ -17,7 +17,7 @@ fn prepared(scene: &Scene) -> (radcast::radiosity::Snapshot, Accel) {
     (s.snapshot(), Accel::build(scene))
 }
 
-fn to_image(w: u32, px: Vec<radcast::Rgb>) -> Image {
+fn to_image(w: u32, px: &[radcast::Rgb]) -> Image {
     let rows = px.chunks(w as usize).map(|r| r.to_vec()).collect();
     Image::from_rows(w, rows)
 }
@@ -38,7 +38,7 @@ fn a_static_camera_converges_to_the_final_render() {
         let st = cache.frame(&rig, &rig, &snap, &shader, (w * h / 8) as usize, false);
         last = Some(st);
     }
-    let img = to_image(w, cache.image(Stage::Final));
+    let img = to_image(w, cache.image());
     let (want, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
     let c = compare(&want, &img).expect("same size");
     // Measured 1.2e-4 after 200 frames at a budget of 1/8 of the pixels.
@@ -114,7 +114,7 @@ fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
             let next = CameraRig::new(&next_cam, w, h);
             let budget = if f < 30 { w * h / 4 } else { w * h / 50 };
             cache.frame(&rig, &next, &snap, &shader, budget as usize, f >= 30);
-            let img = cache.image(Stage::Final);
+            let img = cache.image().to_vec();
             let (truth, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
             let leak = (0..h)
                 .flat_map(|y| (0..w).map(move |x| (x, y)))

@@ -1,4 +1,5 @@
 //! Command-line syntax.
+use super::stream::Format;
 use crate::radiosity::Quality;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -108,36 +109,46 @@ pub enum Command {
         /// Frames to render.
         #[arg(long, default_value_t = 100)]
         frames: u32,
-        /// Output directory for a PNG sequence, or `-` for raw RGB24 frames on stdout.
+        /// Output directory for a PNG sequence, or `-` for frames on stdout (see --format).
         #[arg(long)]
         out: PathBuf,
+        /// Encoding of frames on stdout.
+        #[arg(long, value_enum, default_value_t = Format::Rgb24)]
+        format: Format,
         /// Camera path: lines `t ex ey ez tx ty tz` (default: the scene's camera, still).
         #[arg(long)]
         camera_path: Option<PathBuf>,
         /// Frames per second of the virtual clock the camera path is read with.
         #[arg(long, default_value_t = 30.0)]
         fps: f32,
-        /// Samples shaded per frame, as a fraction of the pixels.
-        #[arg(long, default_value_t = 0.1)]
-        budget: f32,
         /// One solver step per frame on the display thread: the same frames every run.
         #[arg(long)]
         deterministic: bool,
-        /// Threads shading the display's samples (the solver uses --threads).
-        #[arg(long, default_value_t = 1)]
-        display_threads: usize,
-        /// Image width (default: the scene camera's).
+        /// Display settings.
+        #[command(flatten)]
+        display: DisplayArgs,
+        /// Solver settings.
+        #[command(flatten)]
+        solver: SolverArgs,
+    },
+    /// Walk through a scene in a window (built with `--features window`): W/S/A/D move,
+    /// arrows turn, R/F rise and sink, Shift is faster; H prints every key.
+    View {
+        /// Scene file (.toml or .mgf).
+        scene: PathBuf,
+        /// Directory for screenshots (P), recorded camera paths (Space) and, with --record,
+        /// the frames shown while recording.
+        #[arg(long, default_value = ".")]
+        out: PathBuf,
+        /// While recording (Space), also save every displayed frame as a PNG.
         #[arg(long)]
-        width: Option<u32>,
-        /// Image height (default: the scene camera's).
+        record: bool,
+        /// Quit after this many frames (for scripts; default: when the window closes).
         #[arg(long)]
-        height: Option<u32>,
-        /// Per-frame statistics (.csv, or .json).
-        #[arg(long)]
-        stats: Option<PathBuf>,
-        /// Seed of the render cache's samples.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
+        frames: Option<u32>,
+        /// Display settings.
+        #[command(flatten)]
+        display: DisplayArgs,
         /// Solver settings.
         #[command(flatten)]
         solver: SolverArgs,
@@ -152,6 +163,29 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// The render cache's display settings, shared by `stream` and `view`.
+#[derive(Args, Debug, Clone)]
+pub struct DisplayArgs {
+    /// Samples shaded per frame, as a fraction of the pixels.
+    #[arg(long, default_value_t = 0.05)]
+    pub budget: f32,
+    /// Threads of the display's pool (the solver uses --threads).
+    #[arg(long, default_value_t = 1)]
+    pub display_threads: usize,
+    /// Image width (default: the scene camera's).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height (default: the scene camera's).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Per-frame statistics (.csv, or .json).
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+    /// Seed of the render cache's samples.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
 }
 
 /// The reference renderers' settings.

@@ -1,5 +1,5 @@
 //! What each subcommand does.
-use super::cli::{Cli, Command, ReferenceArgs, SolverArgs};
+use super::cli::{Cli, Command, DisplayArgs, ReferenceArgs, SolverArgs};
 use crate::accel::Accel;
 use crate::imaging::{
     check_output_path, compare, compare_where, plot, read_image, write_image, Image,
@@ -13,7 +13,7 @@ use crate::scene::Scene;
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Runs a parsed command line.
@@ -78,24 +78,17 @@ pub fn run(cli: Cli) -> Result<()> {
             scene,
             frames,
             out,
+            format,
             camera_path,
             fps,
-            budget,
             deterministic,
-            display_threads,
-            width,
-            height,
-            stats,
-            seed,
+            display,
             solver,
         } => {
             positive("--fps", fps)?;
-            if positive("--budget", budget)? > 1.0 {
-                bail!("--budget must be in (0, 1] (got {budget})");
-            }
             at_least_one("--frames", frames)?;
             let sc = load(&scene)?;
-            let size = image_size(&sc, width, height)?;
+            let opts = display_options(&sc, &display, deterministic)?;
             let params = solver_params(&sc, &solver)?;
             let path = camera_path
                 .as_deref()
@@ -107,16 +100,29 @@ pub fn run(cli: Cli) -> Result<()> {
                 super::stream::StreamArgs {
                     frames,
                     out: &out,
-                    size,
+                    format,
                     fps,
                     path,
-                    budget,
-                    deterministic,
-                    display_threads,
-                    stats,
-                    seed,
+                    display: opts,
+                    stats: display.stats,
                 },
             )
+        }
+        Command::View {
+            scene,
+            out,
+            record,
+            frames,
+            display,
+            solver,
+        } => {
+            if let Some(f) = frames {
+                at_least_one("--frames", f)?;
+            }
+            let sc = load(&scene)?;
+            let opts = display_options(&sc, &display, false)?;
+            let params = solver_params(&sc, &solver)?;
+            view_cmd(&sc, params, opts, &out, record, frames, display.stats)
         }
         Command::Compare {
             reference,
@@ -124,6 +130,63 @@ pub fn run(cli: Cli) -> Result<()> {
             json,
         } => compare_cmd(&reference, &test, json),
     }
+}
+
+/// The display settings of `stream` and `view`, checked.
+fn display_options(
+    scene: &Scene,
+    a: &DisplayArgs,
+    deterministic: bool,
+) -> Result<super::display::DisplayOptions> {
+    if positive("--budget", a.budget)? > 1.0 {
+        bail!("--budget must be in (0, 1] (got {})", a.budget);
+    }
+    if a.display_threads == 0 {
+        bail!("--display-threads must be at least 1");
+    }
+    Ok(super::display::DisplayOptions {
+        size: image_size(scene, a.width, a.height)?,
+        budget: a.budget,
+        deterministic,
+        display_threads: a.display_threads,
+        seed: a.seed,
+    })
+}
+
+#[cfg(feature = "window")]
+fn view_cmd(
+    scene: &Scene,
+    params: SolverParams,
+    opts: super::display::DisplayOptions,
+    out: &Path,
+    record: bool,
+    frames: Option<u32>,
+    stats: Option<PathBuf>,
+) -> Result<()> {
+    super::view::run(
+        scene,
+        params,
+        super::view::ViewArgs {
+            display: opts,
+            out: out.to_path_buf(),
+            record,
+            frames,
+            stats,
+        },
+    )
+}
+
+#[cfg(not(feature = "window"))]
+fn view_cmd(
+    _: &Scene,
+    _: SolverParams,
+    _: super::display::DisplayOptions,
+    _: &Path,
+    _: bool,
+    _: Option<u32>,
+    _: Option<PathBuf>,
+) -> Result<()> {
+    bail!("this radcast was built without its window: build it with `cargo build --release --features window`, or use `radcast stream` for frames without one")
 }
 
 fn load(path: &Path) -> Result<Scene> {

@@ -6,7 +6,10 @@
 
 mod cli;
 mod commands;
+pub mod display;
 pub mod stream;
+#[cfg(feature = "window")]
+pub mod view;
 
 use std::process::ExitCode;
 

@@ -1,32 +1,23 @@
-//! `radcast stream`: the render-cache streamer without a window.
-//!
-//! Two threads and two pools: the solver thread iterates and publishes snapshots into a
-//! [`SnapshotSlot`] (latest wins; neither side waits for the other), using the global rayon
-//! pool; the display thread (this one) runs the render cache frame by frame and shades its
-//! samples on a pool of its own, so that on a 2-core machine one core keeps the display's
-//! rate while the other solves (`--display-threads`, `--threads` for the solver). With
-//! `--deterministic` the solver instead takes one step per frame on this thread, so that
-//! fixed seeds and budgets give the same frames every time.
+//! `radcast stream`: the render-cache streamer without a window (threads and pools: see
+//! [`super::display`]), and the camera paths it follows and `view` records.
 //!
 //! Frames go to a PNG sequence or, with `--out -`, to stdout as raw 8-bit RGB (for
-//! `ffmpeg -f rawvideo -pix_fmt rgb24 -s WxH -r FPS -i - out.mp4`). The camera follows a
-//! keyframed path (`--camera-path`: lines `t ex ey ez tx ty tz`, interpolated by
-//! Catmull-Rom) on a virtual clock of `--fps`, or stays at the scene's camera.
+//! `ffmpeg -f rawvideo -pix_fmt rgb24 -s WxH -r FPS -i - out.mp4`) or as YUV4MPEG2
+//! (`--format y4m`, 4:4:4, which ffmpeg and most players read with no options). The
+//! camera follows a keyframed path (`--camera-path`: lines `t ex ey ez tx ty tz`,
+//! interpolated by Catmull-Rom) on a virtual clock of `--fps`, or stays at the scene's
+//! camera.
 
-use crate::accel::Accel;
-use crate::imaging::{self, write_image, Image};
-use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
-use crate::render::full::{FullParams, Shader};
+use super::display::{self, DisplayOptions};
+use crate::imaging::{encode_srgb8, write_image, Image};
+use crate::radiosity::SolverParams;
 use crate::render::CameraRig;
-use crate::rendercache::{FrameStats, RenderCache, Stage};
 use crate::scene::{Camera, Scene};
+use crate::Rgb;
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::time::Instant;
 
 /// One keyframe of a camera path.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -113,98 +104,59 @@ pub fn camera_at(keys: &[Key], base: &Camera, t: f32) -> Camera {
     cam
 }
 
+/// How frames on stdout are encoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Raw 8-bit sRGB, row-major, no header.
+    Rgb24,
+    /// YUV4MPEG2, 4:4:4, BT.601 full range.
+    Y4m,
+}
+
 /// Settings of a stream.
 pub struct StreamArgs<'a> {
     /// Frames to write.
     pub frames: u32,
-    /// A directory for PNG frames, or `-` for raw RGB24 on stdout.
+    /// A directory for PNG frames, or `-` for frames on stdout.
     pub out: &'a Path,
-    /// Frame size.
-    pub size: (u32, u32),
+    /// Encoding of frames on stdout.
+    pub format: Format,
     /// Frames per second of the virtual clock.
     pub fps: f32,
     /// Camera path (`None`: the scene's camera).
     pub path: Option<Vec<Key>>,
-    /// Samples a frame, as a fraction of the pixels.
-    pub budget: f32,
-    /// Solver in lockstep on the display thread (reproducible frames).
-    pub deterministic: bool,
-    /// Threads shading the display's samples.
-    pub display_threads: usize,
+    /// The display session's settings.
+    pub display: DisplayOptions,
     /// Per-frame statistics file (.csv or .json).
     pub stats: Option<PathBuf>,
-    /// Seed of the render cache.
-    pub seed: u64,
 }
 
-/// One frame's record.
-#[derive(serde::Serialize)]
-struct FrameRecord {
-    frame: u32,
-    time: f32,
-    display_ms: f64,
-    /// The camera differs from the previous frame's.
-    camera_changed: bool,
-    #[serde(flatten)]
-    cache: FrameStats,
-}
-
-/// Prints the latency from each camera change to the frame where 95% of the pixels show
-/// fresh points (the first frame after a change always shows it: every frame reprojects
-/// with the current camera). Changes overtaken by the next change before that count as
-/// not reached.
-fn report_latency(records: &[FrameRecord]) {
-    let mut done: Vec<(u32, f64)> = Vec::new();
-    let mut pending: Option<(u32, f64)> = None;
-    let mut overtaken = 0;
-    for r in records {
-        if r.camera_changed {
-            if pending.is_some() {
-                overtaken += 1;
-            }
-            pending = Some((r.frame, 0.0));
-        }
-        if let Some((f0, ms)) = pending.as_mut() {
-            *ms += r.display_ms;
-            if r.cache.fresh >= 0.95 {
-                done.push((r.frame - *f0 + 1, *ms));
-                pending = None;
-            }
-        }
+/// Appends one frame as YUV4MPEG2 planes (Y, then Cb, then Cr; BT.601, full range).
+fn push_y4m(px: &[Rgb], exposure: f32, out: &mut Vec<u8>) {
+    out.extend_from_slice(b"FRAME\n");
+    let n = px.len();
+    let start = out.len();
+    out.resize(start + 3 * n, 0);
+    let (y, rest) = out[start..].split_at_mut(n);
+    let (cb, cr) = rest.split_at_mut(n);
+    for (k, p) in px.iter().enumerate() {
+        let [r, g, b] = encode_srgb8(*p * exposure).map(|c| c as f32);
+        let yy = 0.299 * r + 0.587 * g + 0.114 * b;
+        y[k] = (yy + 0.5) as u8;
+        cb[k] = (128.0 + 0.564 * (b - yy) + 0.5).clamp(0.0, 255.0) as u8;
+        cr[k] = (128.0 + 0.713 * (r - yy) + 0.5).clamp(0.0, 255.0) as u8;
     }
-    let changes = done.len() + overtaken + pending.is_some() as usize;
-    if changes == 0 {
-        return;
-    }
-    done.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let median = done.get(done.len() / 2).copied();
-    eprintln!(
-        "stream: {changes} camera changes: first updated frame after 1 frame; 95% fresh reached after {} of them{}",
-        done.len(),
-        median.map_or(String::new(), |(f, ms)| format!(
-            " (median {f} frames, {ms:.0} ms)"
-        ))
-    );
 }
 
 /// Runs the stream.
 pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
-    let (w, h) = a.size;
+    let (w, h) = a.display.size;
     let to_stdout = a.out == Path::new("-");
     if !to_stdout {
         std::fs::create_dir_all(a.out).with_context(|| format!("creating {}", a.out.display()))?;
     }
-    let accel = Accel::build(scene);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.display_threads.max(1))
-        .build()
-        .context("building the display pool")?;
-    let budget = ((w * h) as f32 * a.budget).round().max(1.0) as usize;
-    let mut cache = RenderCache::new(w, h, a.seed);
-    let slot = Arc::new(SnapshotSlot::new());
-    let stop = AtomicBool::new(false);
-    let mut records = Vec::new();
-    let mut stdout = std::io::stdout().lock();
+    display::check_stats_path(&a.stats)?;
+    let exposure = scene.camera.exposure;
     let cam_at = |f: u32| {
         let t = f as f32 / a.fps;
         let cam = match &a.path {
@@ -213,122 +165,47 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
         };
         (t, CameraRig::new(&cam, w, h))
     };
-    std::thread::scope(|sc| -> Result<()> {
-        let mut solver = Solver::new(scene, params).context("the scene has no objects")?;
-        let mut lockstep = None;
-        if a.deterministic {
-            lockstep = Some(solver);
-        } else {
-            let slot = Arc::clone(&slot);
-            let stop = &stop;
-            sc.spawn(move || loop {
-                let finished = solver.step();
-                slot.publish(Arc::new(solver.snapshot()));
-                if finished || stop.load(Ordering::Relaxed) {
-                    break;
-                }
-            });
+    let records = display::run(scene, params, &a.display, |d| {
+        let mut stdout = std::io::stdout().lock();
+        let mut bytes = Vec::new();
+        if to_stdout && a.format == Format::Y4m {
+            let fps = (a.fps * 1000.0).round() as u32;
+            bytes.extend(format!("YUV4MPEG2 W{w} H{h} F{fps}:1000 Ip A1:1 C444\n").bytes());
         }
-        let mut solved = false;
-        let mut prev: Option<CameraRig> = None;
         for f in 0..a.frames {
-            let t0 = Instant::now();
-            if let Some(s) = lockstep.as_mut() {
-                if !solved {
-                    solved = s.step();
-                    slot.publish(Arc::new(s.snapshot()));
-                }
-            }
-            // The display waits only for the very first snapshot.
-            let snapshot: Arc<Snapshot> = loop {
-                if let Some(s) = slot.latest() {
-                    break s;
-                }
-                std::thread::yield_now();
-            };
             let (t, rig) = cam_at(f);
             let (_, next) = cam_at(f + 1);
-            let moving = next != rig;
-            let camera_changed = prev.is_some_and(|p| p != rig);
-            prev = Some(rig);
-            let shader = Shader::new(scene, &accel, &snapshot, FullParams::default());
-            let st = pool.install(|| cache.frame(&rig, &next, &snapshot, &shader, budget, moving));
-            let px = cache.image(Stage::Final);
-            let display_ms = t0.elapsed().as_secs_f64() * 1e3;
-            let img = Image::from_rows(w, px.chunks(w as usize).map(|r| r.to_vec()).collect());
+            let r = d.frame(&rig, &next, t).clone();
             if to_stdout {
-                let rgb = imaging::to_rgb8(&img, scene.camera.exposure);
+                match a.format {
+                    Format::Rgb24 => {
+                        bytes.extend(d.image().iter().flat_map(|p| encode_srgb8(*p * exposure)))
+                    }
+                    Format::Y4m => push_y4m(d.image(), exposure, &mut bytes),
+                }
                 stdout
-                    .write_all(rgb.as_raw())
+                    .write_all(&bytes)
                     .context("writing frames to stdout")?;
+                bytes.clear();
             } else {
-                write_image(
-                    &img,
-                    &a.out.join(format!("frame-{f:05}.png")),
-                    scene.camera.exposure,
-                )?;
+                let img = Image {
+                    width: w,
+                    height: h,
+                    pixels: d.image().to_vec(),
+                };
+                write_image(&img, &a.out.join(format!("frame-{f:05}.png")), exposure)?;
             }
             if f % 25 == 0 || f + 1 == a.frames {
                 eprintln!(
-                    "stream: frame {f:>5}/{}  {display_ms:6.1} ms  fresh {:5.1}%  epoch {}",
+                    "stream: frame {f:>5}/{}  {:6.1} ms  fresh {:5.1}%  epoch {}",
                     a.frames,
-                    100.0 * st.fresh,
-                    st.epoch
-                );
-            }
-            records.push(FrameRecord {
-                frame: f,
-                time: t,
-                display_ms,
-                camera_changed,
-                cache: st,
-            });
-        }
-        stop.store(true, Ordering::Relaxed);
-        Ok(())
-    })?;
-    let mut ms: Vec<f64> = records.iter().map(|r| r.display_ms).collect();
-    ms.sort_by(f64::total_cmp);
-    let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
-    if !ms.is_empty() {
-        eprintln!(
-            "stream: {} frames {w}x{h}, frame time median {:.1} ms, p95 {:.1}, p99 {:.1}",
-            ms.len(),
-            q(0.5),
-            q(0.95),
-            q(0.99)
-        );
-    }
-    report_latency(&records);
-    if let Some(p) = &a.stats {
-        if p.extension().is_some_and(|e| e == "json") {
-            std::fs::write(p, serde_json::to_string_pretty(&records)?)?;
-        } else {
-            let mut s = String::from(
-                "frame,time,display_ms,camera_changed,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch\n",
-            );
-            for r in &records {
-                let c = &r.cache;
-                s += &format!(
-                    "{},{},{:.3},{},{},{},{},{},{},{},{},{:.4},{},{}\n",
-                    r.frame,
-                    r.time,
                     r.display_ms,
-                    r.camera_changed as u8,
-                    c.points,
-                    c.projected,
-                    c.culled,
-                    c.filled,
-                    c.empty,
-                    c.requested,
-                    c.traced,
-                    c.fresh,
-                    c.recoloured,
-                    c.epoch
+                    100.0 * r.cache.fresh,
+                    r.cache.epoch
                 );
             }
-            std::fs::write(p, s).with_context(|| format!("writing {}", p.display()))?;
         }
-    }
-    Ok(())
+        Ok(d.records().to_vec())
+    })?;
+    display::finish("stream", (w, h), &records, a.stats.as_deref())
 }

@@ -74,14 +74,38 @@ pub fn write_image(img: &Image, path: &Path, exposure: f32) -> Result<(), ImageE
 
 /// The 8-bit sRGB version of `img` after scaling by `exposure`.
 pub fn to_rgb8(img: &Image, exposure: f32) -> image::RgbImage {
-    let buf: Vec<u8> = img
-        .pixels
-        .iter()
-        .flat_map(|p| (*p * exposure).to_array())
-        .map(|c| (srgb_encode(c) * 255.0 + 0.5) as u8)
-        .collect();
+    let mut buf = Vec::with_capacity(img.pixels.len() * 3);
+    for p in &img.pixels {
+        buf.extend(encode_srgb8(*p * exposure));
+    }
     image::RgbImage::from_raw(img.width, img.height, buf)
         .expect("buffer length is width * height * 3 by construction")
+}
+
+/// Entries of the sRGB encoding table, over linear [0, 1].
+const SRGB_STEPS: usize = 1 << 16;
+
+/// A linear colour as 8-bit sRGB: every 8-bit output (PNG files, streamed frames, the
+/// window) goes through this one table, which stands in for a `powf` per channel (a third
+/// of a 640x480 frame's conversion time went there). Its step of 1/65535 moves a channel
+/// by at most 0.03 of a code value from the exact encoding. Negative and NaN channels read
+/// as 0, those above 1 as 255.
+#[inline]
+pub fn encode_srgb8(c: crate::Rgb) -> [u8; 3] {
+    static TABLE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let t = TABLE.get_or_init(|| {
+        (0..SRGB_STEPS)
+            .map(|i| {
+                let x = i as f32 / (SRGB_STEPS - 1) as f32;
+                (srgb_encode(x) * 255.0 + 0.5) as u8
+            })
+            .collect()
+    });
+    let at = |x: f32| {
+        // `as usize` saturates, and NaN becomes 0.
+        t[((x * (SRGB_STEPS - 1) as f32 + 0.5) as usize).min(SRGB_STEPS - 1)]
+    };
+    [at(c.x), at(c.y), at(c.z)]
 }
 
 /// Reads an EXR (linear) or PNG (sRGB, decoded to linear) file.

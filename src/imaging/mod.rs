@@ -9,7 +9,7 @@ mod io;
 mod metrics;
 pub mod plot;
 
-pub use io::{check_output_path, read_image, to_rgb8, write_image, ImageError};
+pub use io::{check_output_path, encode_srgb8, read_image, to_rgb8, write_image, ImageError};
 pub use metrics::{compare, compare_where, Comparison};
 
 use crate::Rgb;

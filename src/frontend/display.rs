@@ -1,0 +1,283 @@
+//! What `stream` and `view` share: the solver thread, the display's pool and render cache,
+//! and the per-frame records with their summary.
+//!
+//! Two threads and two pools: the solver thread iterates and publishes snapshots into a
+//! [`SnapshotSlot`] (latest wins; neither side waits for the other), using the global rayon
+//! pool (`--threads`); the display thread runs the render cache frame by frame on a pool of
+//! its own (`--display-threads`), so that on a 2-core machine one core keeps the display's
+//! rate while the other solves. With `deterministic` the solver instead takes one step per
+//! frame on the display thread, so that fixed seeds and budgets give the same frames every
+//! time. The display sees the solver only through the snapshots.
+
+use crate::accel::Accel;
+use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
+use crate::render::full::{FullParams, Shader};
+use crate::render::CameraRig;
+use crate::rendercache::{FrameStats, RenderCache};
+use crate::scene::Scene;
+use crate::Rgb;
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Settings of a display session.
+#[derive(Clone, Debug)]
+pub struct DisplayOptions {
+    /// Frame size.
+    pub size: (u32, u32),
+    /// Samples a frame, as a fraction of the pixels.
+    pub budget: f32,
+    /// Solver in lockstep on the display thread (reproducible frames).
+    pub deterministic: bool,
+    /// Threads of the display's pool.
+    pub display_threads: usize,
+    /// Seed of the render cache.
+    pub seed: u64,
+}
+
+/// One frame's record.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameRecord {
+    /// Frame number.
+    pub frame: u32,
+    /// Time (s) of the camera shown: the virtual clock of `stream`, the wall clock of `view`.
+    pub time: f32,
+    /// Milliseconds from the frame's start to its image (the render cache's work; writing
+    /// or presenting it is not included).
+    pub display_ms: f64,
+    /// The camera differs from the previous frame's.
+    pub camera_changed: bool,
+    /// What the render cache did.
+    #[serde(flatten)]
+    pub cache: FrameStats,
+}
+
+/// A running display: the render cache fed by a solver. Made by [`run`].
+pub struct Display<'a> {
+    scene: &'a Scene,
+    accel: &'a Accel,
+    slot: &'a SnapshotSlot,
+    lockstep: Option<Solver<'a>>,
+    solved: bool,
+    pool: rayon::ThreadPool,
+    cache: RenderCache,
+    budget: usize,
+    prev: Option<CameraRig>,
+    records: Vec<FrameRecord>,
+}
+
+/// Builds the accelerator, starts the solver (on its own thread unless `deterministic`),
+/// and runs `body` on a [`Display`]; stops the solver when `body` returns.
+pub fn run<R>(
+    scene: &Scene,
+    params: SolverParams,
+    opts: &DisplayOptions,
+    body: impl FnOnce(&mut Display) -> Result<R>,
+) -> Result<R> {
+    let (w, h) = opts.size;
+    let accel = Accel::build(scene);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.display_threads.max(1))
+        .build()
+        .context("building the display pool")?;
+    let slot = SnapshotSlot::new();
+    let stop = AtomicBool::new(false);
+    let mut solver = Solver::new(scene, params).context("the scene has no objects")?;
+    std::thread::scope(|sc| {
+        let lockstep = if opts.deterministic {
+            Some(solver)
+        } else {
+            let (slot, stop) = (&slot, &stop);
+            sc.spawn(move || loop {
+                let finished = solver.step();
+                slot.publish(Arc::new(solver.snapshot()));
+                if finished || stop.load(Ordering::Relaxed) {
+                    break;
+                }
+            });
+            None
+        };
+        let mut d = Display {
+            scene,
+            accel: &accel,
+            slot: &slot,
+            lockstep,
+            solved: false,
+            pool,
+            cache: RenderCache::new(w, h, opts.seed),
+            budget: ((w * h) as f32 * opts.budget).round().max(1.0) as usize,
+            prev: None,
+            records: Vec::new(),
+        };
+        let out = body(&mut d);
+        stop.store(true, Ordering::Relaxed);
+        out
+    })
+}
+
+impl Display<'_> {
+    /// One frame from `rig`, with `next` the camera expected one frame later (equal to `rig`
+    /// when it holds still); `time` goes into the record. Returns the frame's record.
+    pub fn frame(&mut self, rig: &CameraRig, next: &CameraRig, time: f32) -> &FrameRecord {
+        let t0 = Instant::now();
+        if let Some(s) = self.lockstep.as_mut() {
+            if !self.solved {
+                self.solved = s.step();
+                self.slot.publish(Arc::new(s.snapshot()));
+            }
+        }
+        // The display waits only for the very first snapshot.
+        let snapshot: Arc<Snapshot> = loop {
+            if let Some(s) = self.slot.latest() {
+                break s;
+            }
+            std::thread::yield_now();
+        };
+        let moving = next != rig;
+        let camera_changed = self.prev.is_some_and(|p| p != *rig);
+        self.prev = Some(*rig);
+        let shader = Shader::new(self.scene, self.accel, &snapshot, FullParams::default());
+        let (cache, budget) = (&mut self.cache, self.budget);
+        let st = self
+            .pool
+            .install(|| cache.frame(rig, next, &snapshot, &shader, budget, moving));
+        let frame = self.records.len() as u32;
+        self.records.push(FrameRecord {
+            frame,
+            time,
+            display_ms: t0.elapsed().as_secs_f64() * 1e3,
+            camera_changed,
+            cache: st,
+        });
+        &self.records[frame as usize]
+    }
+
+    /// The render cache (its images and stage switches).
+    pub fn cache(&mut self) -> &mut RenderCache {
+        &mut self.cache
+    }
+
+    /// The displayed image of the last frame, row-major.
+    pub fn image(&self) -> &[Rgb] {
+        self.cache.image()
+    }
+
+    /// The records so far.
+    pub fn records(&self) -> &[FrameRecord] {
+        &self.records
+    }
+}
+
+/// Frame-time quantiles (median, p95, p99) in ms, `None` without frames.
+pub fn frame_times(records: &[FrameRecord]) -> Option<(f64, f64, f64)> {
+    let mut ms: Vec<f64> = records.iter().map(|r| r.display_ms).collect();
+    if ms.is_empty() {
+        return None;
+    }
+    ms.sort_by(f64::total_cmp);
+    let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
+    Some((q(0.5), q(0.95), q(0.99)))
+}
+
+/// Latency from each camera change to the frame where 95% of the pixels show fresh points,
+/// in frames and ms (the first frame after a change always shows it: every frame
+/// reprojects with the current camera); and the count of changes overtaken by the next
+/// change, or by the end, before that.
+pub fn latencies(records: &[FrameRecord]) -> (Vec<(u32, f64)>, usize) {
+    let mut done = Vec::new();
+    let mut pending: Option<(u32, f64)> = None;
+    let mut overtaken = 0;
+    for r in records {
+        if r.camera_changed {
+            overtaken += pending.is_some() as usize;
+            pending = Some((r.frame, 0.0));
+        }
+        if let Some((f0, ms)) = pending.as_mut() {
+            *ms += r.display_ms;
+            if r.cache.fresh >= 0.95 {
+                done.push((r.frame - *f0 + 1, *ms));
+                pending = None;
+            }
+        }
+    }
+    (done, overtaken + pending.is_some() as usize)
+}
+
+/// Prints the summary of a session (`who` names the command) and writes the records to
+/// `stats` (.json, else CSV).
+pub fn finish(
+    who: &str,
+    (w, h): (u32, u32),
+    records: &[FrameRecord],
+    stats: Option<&Path>,
+) -> Result<()> {
+    if let Some((m, p95, p99)) = frame_times(records) {
+        eprintln!(
+            "{who}: {} frames {w}x{h}, frame time median {m:.1} ms, p95 {p95:.1}, p99 {p99:.1}",
+            records.len()
+        );
+    }
+    let (mut done, unreached) = latencies(records);
+    let changes = done.len() + unreached;
+    if changes > 0 {
+        done.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let median = done.get(done.len() / 2).copied();
+        eprintln!(
+            "{who}: {changes} camera changes: first updated frame after 1 frame; 95% fresh reached after {} of them{}",
+            done.len(),
+            median.map_or(String::new(), |(f, ms)| format!(
+                " (median {f} frames, {ms:.0} ms)"
+            ))
+        );
+    }
+    if let Some(p) = stats {
+        write_stats(records, p)?;
+    }
+    Ok(())
+}
+
+fn write_stats(records: &[FrameRecord], p: &Path) -> Result<()> {
+    let text = if p.extension().is_some_and(|e| e == "json") {
+        serde_json::to_string_pretty(records)?
+    } else {
+        let mut s = String::from(
+            "frame,time,display_ms,shade_ms,camera_changed,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch\n",
+        );
+        for r in records {
+            let c = &r.cache;
+            s += &format!(
+                "{},{},{:.3},{:.3},{},{},{},{},{},{},{},{},{:.4},{},{}\n",
+                r.frame,
+                r.time,
+                r.display_ms,
+                c.shade_ms,
+                r.camera_changed as u8,
+                c.points,
+                c.projected,
+                c.culled,
+                c.filled,
+                c.empty,
+                c.requested,
+                c.traced,
+                c.fresh,
+                c.recoloured,
+                c.epoch
+            );
+        }
+        s
+    };
+    std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))
+}
+
+/// A path for statistics, checked before any work is spent.
+pub fn check_stats_path(p: &Option<PathBuf>) -> Result<()> {
+    if let Some(p) = p {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            anyhow::ensure!(dir.is_dir(), "{}: no such directory", dir.display());
+        }
+    }
+    Ok(())
+}
