@@ -458,6 +458,46 @@ fn stream_writes_identical_frames_when_deterministic() {
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert_eq!(o.stdout.len(), 3 * 16 * 8 * 3);
 
+    // YUV4MPEG2: a header, then per frame "FRAME\n" and three full planes (4:4:4); the
+    // stats file has one row per frame.
+    let stats = tmp("stream-stats.csv");
+    let o = radcast(&[
+        "stream",
+        "scenes/cornell.toml",
+        "--quality",
+        "draft",
+        "--frames",
+        "2",
+        "--width",
+        "16",
+        "--height",
+        "8",
+        "--fps",
+        "25",
+        "--format",
+        "y4m",
+        "--stats",
+        stats.to_str().unwrap(),
+        "--out",
+        "-",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let header = b"YUV4MPEG2 W16 H8 F25000:1000 Ip A1:1 C444\n";
+    assert!(o.stdout.starts_with(header), "{:?}", &o.stdout[..40.min(o.stdout.len())]);
+    assert_eq!(o.stdout.len(), header.len() + 2 * (6 + 3 * 16 * 8));
+    assert_eq!(&o.stdout[header.len()..header.len() + 6], b"FRAME\n");
+    let rows = std::fs::read_to_string(&stats).unwrap();
+    assert_eq!(rows.lines().count(), 3, "{rows}");
+    assert!(text(&o.stderr).contains("frame time median"));
+
+    // Without the window feature, view says how to get it (with it, tests/window.rs runs it).
+    if !cfg!(feature = "window") {
+        let o = radcast(&["view", "scenes/cornell.toml"]);
+        assert!(!o.status.success());
+        let e = text(&o.stderr);
+        assert!(e.contains("--features window") && !e.contains("panicked"), "{e}");
+    }
+
     // A bad camera path names the file and the line.
     std::fs::write(&path, "0 0 0 0 0 0 1\n1 0 0 0 0 0\n").unwrap();
     let o = radcast(&[
