@@ -483,7 +483,11 @@ fn stream_writes_identical_frames_when_deterministic() {
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let header = b"YUV4MPEG2 W16 H8 F25000:1000 Ip A1:1 C444\n";
-    assert!(o.stdout.starts_with(header), "{:?}", &o.stdout[..40.min(o.stdout.len())]);
+    assert!(
+        o.stdout.starts_with(header),
+        "{:?}",
+        &o.stdout[..40.min(o.stdout.len())]
+    );
     assert_eq!(o.stdout.len(), header.len() + 2 * (6 + 3 * 16 * 8));
     assert_eq!(&o.stdout[header.len()..header.len() + 6], b"FRAME\n");
     let rows = std::fs::read_to_string(&stats).unwrap();
@@ -495,7 +499,10 @@ fn stream_writes_identical_frames_when_deterministic() {
         let o = radcast(&["view", "scenes/cornell.toml"]);
         assert!(!o.status.success());
         let e = text(&o.stderr);
-        assert!(e.contains("--features window") && !e.contains("panicked"), "{e}");
+        assert!(
+            e.contains("--features window") && !e.contains("panicked"),
+            "{e}"
+        );
     }
 
     // A bad camera path names the file and the line.

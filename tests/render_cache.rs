@@ -5,7 +5,7 @@ use radcast::imaging::{compare, Image};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{self, FullParams, Shader};
 use radcast::render::CameraRig;
-use radcast::rendercache::RenderCache;
+use radcast::rendercache::{RenderCache, Stage};
 use radcast::scene::Scene;
 use std::path::Path;
 
@@ -181,4 +181,39 @@ fn background_pixels_do_not_starve_the_scene() {
         "the view must see some background: {last:?}"
     );
     assert!(last.fresh > 0.95, "{last:?}");
+}
+
+/// The parallel passes write disjoint pixels and the budget is picked by histograms: the
+/// frames of a moving camera do not depend on the display pool's size.
+#[test]
+fn frames_do_not_depend_on_the_pool_size() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.toml");
+    let scene = Scene::load(&path).expect("bundled scene loads");
+    let (snap, accel) = prepared(&scene);
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let (w, h) = (96, 72);
+    let rig_at = |f: u32| {
+        let mut cam = scene.camera.clone();
+        cam.eye.x += 6.0 * f as f32;
+        cam.eye.z += 10.0 * f as f32;
+        CameraRig::new(&cam, w, h)
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        let mut cache = RenderCache::new(w, h, 4);
+        cache.stages = true;
+        let mut frames = Vec::new();
+        for f in 0..24 {
+            let budget = (w * h / 6) as usize;
+            pool.install(|| cache.frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true));
+            let culled = cache.stage(Stage::Culled).expect("stages kept").to_vec();
+            frames.push((cache.image().to_vec(), culled));
+        }
+        frames
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(one == two, "frames differ between 1 and 2 display threads");
 }
