@@ -28,6 +28,7 @@ use crate::Rgb;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Points older than this (frames) are evicted.
 pub const MAX_AGE: u32 = 240;
@@ -63,9 +64,25 @@ pub struct FrameStats {
     pub recoloured: usize,
     /// Epoch of the snapshot the frame used.
     pub epoch: u64,
-    /// Milliseconds spent shading the samples (the rest of the frame is the cache's own
-    /// passes).
-    pub shade_ms: f64,
+    /// Where the frame's time went.
+    pub ms: Phases,
+}
+
+/// Milliseconds per phase of a frame.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Phases {
+    /// Recolouring, aging, eviction and projection.
+    pub project: f64,
+    /// The depth cull.
+    pub cull: f64,
+    /// Predicted holes, the priority image and the choice of the budget.
+    pub priority: f64,
+    /// Shading the samples.
+    pub shade: f64,
+    /// Storing the new points and putting them in the z-buffer.
+    pub insert: f64,
+    /// Hole filling, the displayed image and the fresh count.
+    pub fill: f64,
 }
 
 /// A point this young (frames) counts as fresh.
@@ -96,6 +113,9 @@ pub struct RenderCache {
     pos: Vec<Vec3>,
     age: Vec<u32>,
     color: Vec<Rgb>,
+    /// Per point: whether its colour depends on the view (kept apart from `hit`, which the
+    /// per-frame passes would otherwise stream through for one byte).
+    vd: Vec<bool>,
     hit: Vec<FirstHit>,
     /// Per point: the pixel it fell on in this frame's projection ([`NONE`]: off screen).
     pix: Vec<u32>,
@@ -114,7 +134,12 @@ pub struct RenderCache {
     /// Per pixel: the sum and count of the samples shaded there since the view and the
     /// snapshot last changed. A still view shows their mean, which converges to the final
     /// render (the same 4 x 4 strata); any change starts it again.
-    accum: Vec<(Rgb, u32)>,
+    accum: Vec<Accum>,
+    /// The current still view's stamp: accumulated samples with another stamp are stale
+    /// (a change of view costs no clearing pass).
+    view: u32,
+    /// Whether this frame's view is the previous frame's (camera and snapshot).
+    still: bool,
     last_view: Option<CameraRig>,
     /// The stage images, filled only while [`RenderCache::stages`] is set.
     raw: Vec<Rgb>,
@@ -122,9 +147,13 @@ pub struct RenderCache {
     priority_image: Vec<Rgb>,
     /// Scratch buffers kept between frames to reuse their allocations: the predicted
     /// camera's coverage, the depth cull's row sums, the hole filling's tile counts.
-    covered: Vec<bool>,
+    covered: Vec<AtomicBool>,
     row_sums: Vec<(f32, i32)>,
     tiles: Vec<u32>,
+    /// Per point: replaced in place this frame (not a candidate for eviction).
+    taken: Vec<bool>,
+    /// The projection's per-pixel minimum of (depth bits, point index).
+    zkey: Vec<u64>,
     frame: u64,
     seed: u64,
     /// Whether the depth cull runs (off only to show or measure what it removes).
@@ -143,6 +172,24 @@ const STRATA: u32 = 4;
 const BAYER: [u32; 16] = [0, 10, 2, 8, 5, 15, 7, 13, 1, 11, 3, 9, 4, 14, 6, 12];
 
 const NONE: u32 = u32::MAX;
+/// A shaded sample that hit a surface, on its way into the cache.
+struct Sample {
+    pix: u32,
+    /// Shot from the camera one frame ahead (a predicted hole).
+    from_next: bool,
+    color: Rgb,
+    hit: FirstHit,
+}
+
+/// A pixel's running sum of samples since the view last changed.
+#[derive(Clone, Copy, Debug, Default)]
+struct Accum {
+    sum: Rgb,
+    n: u32,
+    /// The still view the sum belongs to.
+    view: u32,
+}
+
 /// A pixel's entry in the z-buffer.
 #[derive(Clone, Copy, Debug)]
 struct Shown {
@@ -231,6 +278,7 @@ impl RenderCache {
             pos: Vec::new(),
             age: Vec::new(),
             color: Vec::new(),
+            vd: Vec::new(),
             hit: Vec::new(),
             pix: Vec::new(),
             epoch: 0,
@@ -239,7 +287,9 @@ impl RenderCache {
             priority: vec![0.0; n],
             visits: vec![0; n],
             sampled_at: vec![NEVER; n],
-            accum: vec![(Rgb::ZERO, 0); n],
+            accum: vec![Accum::default(); n],
+            view: 0,
+            still: false,
             last_view: None,
             raw: Vec::new(),
             culled: Vec::new(),
@@ -247,6 +297,8 @@ impl RenderCache {
             covered: Vec::new(),
             row_sums: Vec::new(),
             tiles: Vec::new(),
+            taken: Vec::new(),
+            zkey: Vec::new(),
             frame: 0,
             seed,
             depth_cull: true,
@@ -284,9 +336,16 @@ impl RenderCache {
             epoch: snapshot.epoch(),
             ..Default::default()
         };
-        let still = self.last_view.as_ref() == Some(rig) && snapshot.epoch() == self.epoch;
-        if !still {
-            self.accum.fill((Rgb::ZERO, 0));
+        let mut clock = std::time::Instant::now();
+        let mut lap = || {
+            let now = std::time::Instant::now();
+            let ms = (now - clock).as_secs_f64() * 1e3;
+            clock = now;
+            ms
+        };
+        self.still = self.last_view.as_ref() == Some(rig) && snapshot.epoch() == self.epoch;
+        if !self.still {
+            self.view = self.view.wrapping_add(1);
         }
         self.last_view = Some(*rig);
         if snapshot.epoch() != self.epoch {
@@ -299,34 +358,48 @@ impl RenderCache {
         if self.stages {
             self.raw = self.zbuf_colours();
         }
+        st.ms.project = lap();
         if self.depth_cull {
             st.culled = self.cull();
         }
         if self.stages {
             self.culled = self.zbuf_colours();
         }
+        st.ms.cull = lap();
         if moving {
-            self.predict_coverage(next);
+            self.predict_coverage(rig, next);
         }
         self.prioritise(moving);
         let pixels = self.choose(budget);
         st.requested = pixels.len();
-        let t0 = std::time::Instant::now();
+        st.ms.priority = lap();
         let samples = self.shade(&pixels, rig, next, shader);
-        st.shade_ms = t0.elapsed().as_secs_f64() * 1e3;
+        st.ms.shade = lap();
         st.traced = samples.len();
         let frame = self.frame;
         let mut fresh = Vec::with_capacity(samples.len());
         for (&(pix, use_next), (c, hit)) in pixels.iter().zip(samples) {
             self.visits[pix as usize] += 1;
             self.sampled_at[pix as usize] = frame;
-            if !use_next {
+            if self.still && !use_next {
                 let a = &mut self.accum[pix as usize];
-                a.0 += c;
-                a.1 += 1;
+                if a.view != self.view {
+                    *a = Accum {
+                        sum: Rgb::ZERO,
+                        n: 0,
+                        view: self.view,
+                    };
+                }
+                a.sum += c;
+                a.n += 1;
             }
-            if let Some(h) = hit {
-                fresh.push((c, h));
+            if let Some(hit) = hit {
+                fresh.push(Sample {
+                    pix,
+                    from_next: use_next,
+                    color: c,
+                    hit,
+                });
             }
         }
         // Show this frame's samples at once (they are the freshest information): the new
@@ -334,10 +407,9 @@ impl RenderCache {
         // straight into the z-buffer; points they replace leave it.
         let slots = self.place(fresh);
         self.splat(rig, &slots);
-        let (filled, empty) = self.interpolate();
-        st.filled = filled;
-        st.empty = empty;
-        st.fresh = self.fresh_fraction();
+        st.ms.insert = lap();
+        (st.filled, st.empty, st.fresh) = self.interpolate();
+        st.ms.fill = lap();
         self.frame += 1;
         st
     }
@@ -362,8 +434,14 @@ impl RenderCache {
 
     fn recolour(&mut self, snap: &Snapshot) -> usize {
         let mut n = 0;
-        for ((hit, color), age) in self.hit.iter().zip(&mut self.color).zip(&mut self.age) {
-            if hit.view_dependent {
+        for (((hit, &vd), color), age) in self
+            .hit
+            .iter()
+            .zip(&self.vd)
+            .zip(&mut self.color)
+            .zip(&mut self.age)
+        {
+            if vd {
                 // Its colour came from rays through the old solution: sample it again soon.
                 *age = (*age).max(MAX_AGE / 2);
             } else {
@@ -385,6 +463,7 @@ impl RenderCache {
             if kept != i {
                 self.pos[kept] = self.pos[i];
                 self.color[kept] = self.color[i];
+                self.vd[kept] = self.vd[i];
                 self.hit[kept] = self.hit[i];
             }
             self.age[kept] = age;
@@ -393,36 +472,58 @@ impl RenderCache {
         self.pos.truncate(kept);
         self.age.truncate(kept);
         self.color.truncate(kept);
+        self.vd.truncate(kept);
         self.hit.truncate(kept);
         self.pix.truncate(kept);
     }
 
     /// Projects every point into the z-buffer (exact depth ties go to the lower index) and
-    /// notes the pixel it fell on; returns the pixels covered. Serial: scattered stores to
-    /// the z-buffer ran at twice the speed of atomic minima that would let it run in parallel
-    /// (1.1 against 2.3 ms for 384 k points at 640x480 on one thread), and the pass is
-    /// bound by memory, not arithmetic.
+    /// notes the pixel it fell on; returns the pixels covered.
+    ///
+    /// Two passes. The scatter is serial and branch-free: each pixel keeps the minimum of
+    /// (depth bits, index) as one integer (positive floats order as their bits), so the
+    /// scattered loads do not wait on each other behind mispredicted branches (a compare and
+    /// branch per point spent half the pass stalled on those loads). The gather of the
+    /// winners' colour, age and view dependence then runs in parallel over pixels.
     fn project(&mut self, rig: &CameraRig) -> usize {
-        self.zbuf.fill(Shown::EMPTY);
+        let n = self.zbuf.len();
+        self.zkey.clear();
+        self.zkey.resize(n, u64::MAX);
         let proj = Projector::new(rig);
         for (i, (p, px)) in self.pos.iter().zip(&mut self.pix).enumerate() {
             *px = match proj.pixel(*p) {
                 Some((k, z)) => {
-                    if z < self.zbuf[k].z {
-                        self.zbuf[k] = Shown {
-                            z,
-                            point: i as u32,
-                            color: self.color[i],
-                            age: self.age[i],
-                            view_dependent: self.hit[i].view_dependent,
-                        };
-                    }
+                    let key = (z.to_bits() as u64) << 32 | i as u64;
+                    self.zkey[k] = self.zkey[k].min(key);
                     k as u32
                 }
                 None => NONE,
             };
         }
-        self.zbuf.iter().filter(|z| z.point != NONE).count()
+        let (color, age, vd) = (&self.color, &self.age, &self.vd);
+        self.zbuf
+            .par_chunks_mut(CHUNK)
+            .zip(self.zkey.par_chunks(CHUNK))
+            .map(|(out, keys)| {
+                let mut covered = 0;
+                for (o, &key) in out.iter_mut().zip(keys) {
+                    *o = if key == u64::MAX {
+                        Shown::EMPTY
+                    } else {
+                        covered += 1;
+                        let i = key as u32 as usize;
+                        Shown {
+                            z: f32::from_bits((key >> 32) as u32),
+                            point: i as u32,
+                            color: color[i],
+                            age: age[i],
+                            view_dependent: vd[i],
+                        }
+                    };
+                }
+                covered
+            })
+            .sum()
     }
 
     /// The colour of the point each pixel shows (black where none).
@@ -430,19 +531,37 @@ impl RenderCache {
         self.zbuf.iter().map(|s| s.color).collect()
     }
 
-    /// Stores new points, in free capacity first, then over the oldest points (ties: the
-    /// lowest index); returns their slots. Replaced points leave the z-buffer.
-    fn place(&mut self, fresh: Vec<(Rgb, FirstHit)>) -> Vec<usize> {
+    /// Stores new points and returns their slots. A sample shot from the current camera at
+    /// a pixel that shows a point replaces that point: the sample is what the pixel sees
+    /// now, and the point's slot, which projected there, stays near the same pixels as the
+    /// camera moves, so the projection's scattered writes stay coherent (replacing the
+    /// oldest points everywhere scrambled the slot order, and the projection ran at half
+    /// its speed). The other samples take free capacity, then the oldest points (ties: the
+    /// lowest index), which leave the z-buffer.
+    fn place(&mut self, fresh: Vec<Sample>) -> Vec<usize> {
         let len = self.pos.len();
-        let free = self.capacity.saturating_sub(len).min(fresh.len());
-        let over = (fresh.len() - free).min(len);
-        let mut slots: Vec<usize> = (len..len + free).collect();
+        let mut slots = vec![usize::MAX; fresh.len()];
+        self.taken.clear();
+        self.taken.resize(len, false);
+        let mut homeless = Vec::new();
+        for (j, f) in fresh.iter().enumerate() {
+            let shown = self.zbuf[f.pix as usize].point;
+            if !f.from_next && shown != NONE {
+                slots[j] = shown as usize;
+                self.taken[shown as usize] = true;
+            } else {
+                homeless.push(j);
+            }
+        }
+        let free = self.capacity.saturating_sub(len).min(homeless.len());
+        let mut others: Vec<usize> = (len..len + free).collect();
+        let over = homeless.len() - free;
         if over > 0 {
             // Ages are below MAX_AGE: count them to find the age `t` at which the `over`
             // oldest points end, then take every older point and the first ones of age `t`.
             let mut count = [0usize; MAX_AGE as usize];
-            for &a in &self.age {
-                count[a as usize] += 1;
+            for (&a, &t) in self.age.iter().zip(&self.taken) {
+                count[a as usize] += !t as usize;
             }
             let (mut older, mut t) = (0, 0);
             for a in (0..MAX_AGE as usize).rev() {
@@ -452,38 +571,50 @@ impl RenderCache {
                 }
                 older += count[a];
             }
-            let mut ties = over - older;
+            let mut ties = over.saturating_sub(older);
             for i in 0..len {
                 let a = self.age[i];
-                if a > t || (a == t && ties > 0) {
-                    if a == t {
-                        ties -= 1;
-                    }
-                    slots.push(i);
-                    let k = self.pix[i];
-                    if k != NONE && self.zbuf[k as usize].point == i as u32 {
-                        self.zbuf[k as usize] = Shown::EMPTY;
-                    }
+                if self.taken[i] || a < t || (a == t && ties == 0) {
+                    continue;
+                }
+                if a == t {
+                    ties -= 1;
+                }
+                others.push(i);
+                let k = self.pix[i];
+                if k != NONE && self.zbuf[k as usize].point == i as u32 {
+                    self.zbuf[k as usize] = Shown::EMPTY;
                 }
             }
         }
-        slots.truncate(fresh.len());
-        for (&slot, (c, h)) in slots.iter().zip(fresh) {
+        for (&j, slot) in homeless.iter().zip(others) {
+            slots[j] = slot;
+        }
+        // Samples beyond the capacity (more than the cache holds) are dropped.
+        let mut placed = Vec::with_capacity(fresh.len());
+        for (slot, f) in slots.into_iter().zip(fresh) {
+            if slot == usize::MAX {
+                continue;
+            }
+            let h = f.hit;
             if slot < self.pos.len() {
                 self.pos[slot] = h.point;
                 self.age[slot] = 0;
-                self.color[slot] = c;
+                self.color[slot] = f.color;
+                self.vd[slot] = h.view_dependent;
                 self.hit[slot] = h;
                 self.pix[slot] = NONE;
             } else {
                 self.pos.push(h.point);
                 self.age.push(0);
-                self.color.push(c);
+                self.color.push(f.color);
+                self.vd.push(h.view_dependent);
                 self.hit.push(h);
                 self.pix.push(NONE);
             }
+            placed.push(slot);
         }
-        slots
+        placed
     }
 
     /// Puts the points in `slots` (new samples) into the z-buffer where they land: each is a
@@ -499,7 +630,7 @@ impl RenderCache {
                 point: i as u32,
                 color: self.color[i],
                 age: 0,
-                view_dependent: self.hit[i].view_dependent,
+                view_dependent: self.vd[i],
             };
             self.pix[i] = k as u32;
             if self.stages {
@@ -564,8 +695,9 @@ impl RenderCache {
     /// the nearest one, so that a hole the depth cull opened in a near surface is filled from
     /// that surface, not from what lies behind it. Point counts per 8x8 tile let a pixel far
     /// inside a hole (the background) skip the 7x7 window. Rows run in parallel on the
-    /// current pool. Returns (pixels filled, pixels left empty).
-    fn interpolate(&mut self) -> (usize, usize) {
+    /// current pool. Returns (pixels filled, pixels left empty, the fraction of pixels
+    /// fresh: showing a young point, or whose recent sample saw nothing, the background).
+    fn interpolate(&mut self) -> (usize, usize, f64) {
         let (w, h) = (self.width as usize, self.height as usize);
         let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
         self.tiles.clear();
@@ -576,25 +708,30 @@ impl RenderCache {
                 tiles[x / TILE] += (p.point != NONE) as u32;
             }
         }
-        let (zbuf, accum, tiles) = (&self.zbuf, &self.accum, &self.tiles);
+        let (zbuf, accum, tiles, sampled_at) =
+            (&self.zbuf, &self.accum, &self.tiles, &self.sampled_at);
+        let (still, view, frame) = (self.still, self.view, self.frame);
         // Whether any point lies in the tiles the 7x7 window around (x, y) touches.
         let near_points = |x: usize, y: usize| {
             let (x0, x1) = (x.saturating_sub(3) / TILE, (x + 3).min(w - 1) / TILE);
             let (y0, y1) = (y.saturating_sub(3) / TILE, (y + 3).min(h - 1) / TILE);
             (y0..=y1).any(|ty| (x0..=x1).any(|tx| tiles[ty * tw + tx] > 0))
         };
-        let counts: Vec<(usize, usize)> = self
+        let counts: Vec<(usize, usize, usize)> = self
             .image
             .par_chunks_mut(w)
             .enumerate()
             .map(|(y, row)| {
-                let (mut filled, mut empty) = (0, 0);
+                let (mut filled, mut empty, mut fresh) = (0, 0, 0);
                 for (x, px) in row.iter_mut().enumerate() {
                     let k = y * w + x;
-                    let a = accum[k];
                     if zbuf[k].point != NONE {
                         *px = zbuf[k].color;
+                        fresh += (zbuf[k].age < FRESH_AGE) as usize;
                     } else {
+                        // A pixel whose recent sample saw nothing (background) is fresh.
+                        let at = sampled_at[k];
+                        fresh += (at != NEVER && frame - at < FRESH_AGE as u64) as usize;
                         // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
                         let weight = |d: usize| [4.0, 2.0, 1.0][d];
                         let fill = window_mean(zbuf, w, h, (x, y), 1, weight).or_else(|| {
@@ -613,53 +750,60 @@ impl RenderCache {
                             }
                         }
                     }
-                    if a.1 > 0 {
-                        *px = a.0 / a.1 as f32;
+                    if still {
+                        let a = accum[k];
+                        if a.view == view && a.n > 0 {
+                            *px = a.sum / a.n as f32;
+                        }
                     }
                 }
-                (filled, empty)
+                (filled, empty, fresh)
             })
             .collect();
-        counts
+        let (filled, empty, fresh) = counts
             .into_iter()
-            .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+            .fold((0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        (filled, empty, fresh as f64 / self.zbuf.len() as f64)
     }
 
-    /// Fraction of pixels showing a young point, or whose recent sample saw nothing
-    /// (background).
-    fn fresh_fraction(&self) -> f64 {
-        let frame = self.frame;
-        let fresh: usize = self
-            .zbuf
-            .par_chunks(CHUNK)
-            .zip(self.sampled_at.par_chunks(CHUNK))
-            .map(|(z, at)| {
-                z.iter()
-                    .zip(at)
-                    .filter(|(z, &at)| {
-                        if z.point != NONE {
-                            z.age < FRESH_AGE
-                        } else {
-                            at != NEVER && frame - at < FRESH_AGE as u64
-                        }
-                    })
-                    .count()
-            })
-            .sum();
-        fresh as f64 / self.zbuf.len() as f64
-    }
-
-    /// Marks the pixels some point covers under `next` (the camera one frame ahead); the
-    /// others are holes about to open.
-    fn predict_coverage(&mut self, next: &CameraRig) {
-        self.covered.clear();
-        self.covered.resize(self.zbuf.len(), false);
-        let proj = Projector::new(next);
-        for &p in &self.pos {
-            if let Some((k, _)) = proj.pixel(p) {
-                self.covered[k] = true;
-            }
+    /// Marks the pixels that the points shown now cover under `next` (the camera one frame
+    /// ahead): the others are holes about to open. Each shown point is taken back to the
+    /// world from its pixel's centre and depth, so the pass reads the z-buffer in order
+    /// instead of every point (projecting all 384 k points at 640x480 again cost as much
+    /// as the projection itself). Points hidden now are left out: where they would show,
+    /// a hole is predicted and sampled, which costs a sample but shows nothing wrong.
+    fn predict_coverage(&mut self, rig: &CameraRig, next: &CameraRig) {
+        let (w, h) = (self.width as usize, self.height as usize);
+        if self.covered.len() != w * h {
+            self.covered = (0..w * h).map(|_| AtomicBool::new(false)).collect();
+        } else {
+            self.covered
+                .par_chunks(CHUNK)
+                .for_each(|c| c.iter().for_each(|a| a.store(false, Ordering::Relaxed)));
         }
+        let ahead = Projector::new(next);
+        let aspect = w as f32 / h as f32;
+        let (sx, sy) = (
+            2.0 * rig.tan_half * aspect / w as f32,
+            2.0 * rig.tan_half / h as f32,
+        );
+        // Rows in parallel: marks from different rows may land on one pixel, so the marks
+        // are atomic (plain stores on x86; nothing is read back until the pass is over).
+        let covered = &self.covered;
+        self.zbuf.par_chunks(w).enumerate().for_each(|(y, row)| {
+            let b = rig.tan_half - (y as f32 + 0.5) * sy;
+            let base = rig.forward + b * rig.up;
+            for (x, p) in row.iter().enumerate() {
+                if p.point == NONE {
+                    continue;
+                }
+                let a = (x as f32 + 0.5) * sx - rig.tan_half * aspect;
+                let world = rig.eye + p.z * (base + a * rig.right);
+                if let Some((k, _)) = ahead.pixel(world) {
+                    covered[k].store(true, Ordering::Relaxed);
+                }
+            }
+        });
     }
 
     /// The priority of every pixel, in parallel over chunks of pixels.
@@ -689,7 +833,7 @@ impl RenderCache {
                     };
                     // Holes about to open under the moving camera (a still one predicts
                     // only the background, which would take the whole budget).
-                    if moving && !covered[k] {
+                    if moving && !covered[k].load(Ordering::Relaxed) {
                         *pr = pr.max(0.9);
                     }
                 }

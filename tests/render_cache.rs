@@ -41,7 +41,7 @@ fn a_static_camera_converges_to_the_final_render() {
     let img = to_image(w, cache.image());
     let (want, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
     let c = compare(&want, &img).expect("same size");
-    // Measured 1.2e-4 after 200 frames at a budget of 1/8 of the pixels.
+    // Measured 5.8e-5 after 200 frames at a budget of 1/8 of the pixels.
     assert!(c.rel_mse < 1e-3, "relMSE {:.2e}", c.rel_mse);
     let last = last.expect("frames ran");
     assert!(last.fresh > 0.9, "{last:?}");
@@ -142,7 +142,7 @@ fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
     };
     let (leak, a) = run(true);
     let (without, _) = run(false);
-    // Measured: 2 pixels leak with the cull, 202 without it.
+    // Measured: no pixel leaks with the cull, 100 without it.
     assert!(
         without > 50,
         "the scene must exercise the cull ({without} without it)"

@@ -244,16 +244,16 @@ fn write_stats(records: &[FrameRecord], p: &Path) -> Result<()> {
         serde_json::to_string_pretty(records)?
     } else {
         let mut s = String::from(
-            "frame,time,display_ms,shade_ms,camera_changed,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch\n",
+            "frame,time,display_ms,camera_changed,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch,project_ms,cull_ms,priority_ms,shade_ms,insert_ms,fill_ms\n",
         );
         for r in records {
             let c = &r.cache;
+            let m = &c.ms;
             s += &format!(
-                "{},{},{:.3},{:.3},{},{},{},{},{},{},{},{},{:.4},{},{}\n",
+                "{},{},{:.3},{},{},{},{},{},{},{},{},{:.4},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
                 r.frame,
                 r.time,
                 r.display_ms,
-                c.shade_ms,
                 r.camera_changed as u8,
                 c.points,
                 c.projected,
@@ -264,7 +264,13 @@ fn write_stats(records: &[FrameRecord], p: &Path) -> Result<()> {
                 c.traced,
                 c.fresh,
                 c.recoloured,
-                c.epoch
+                c.epoch,
+                m.project,
+                m.cull,
+                m.priority,
+                m.shade,
+                m.insert,
+                m.fill
             );
         }
         s
