@@ -357,6 +357,11 @@ impl RenderCache {
         st.points = self.pos.len();
         if self.stages {
             self.raw = self.zbuf_colours();
+        } else {
+            // Stage images of an earlier frame would be stale.
+            self.raw.clear();
+            self.culled.clear();
+            self.priority_image.clear();
         }
         st.ms.project = lap();
         if self.depth_cull {
