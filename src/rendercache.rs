@@ -215,7 +215,7 @@ impl Shown {
 /// Side of the square tiles whose point counts let hole filling skip large empty areas.
 const TILE: usize = 8;
 
-/// Work unit of the parallel passes over pixels.
+/// Work unit of the parallel passes over pixels and points.
 const CHUNK: usize = 16 * 1024;
 const NEVER: u64 = u64::MAX;
 
@@ -437,24 +437,29 @@ impl RenderCache {
         }
     }
 
+    /// Diffuse points take their colour from `snap` (a lookup per point, in parallel over
+    /// chunks of points: on a new snapshot this was the slowest pass of a frame);
+    /// view-dependent ones are aged to be sampled again soon. Returns the points recoloured.
     fn recolour(&mut self, snap: &Snapshot) -> usize {
-        let mut n = 0;
-        for (((hit, &vd), color), age) in self
-            .hit
-            .iter()
-            .zip(&self.vd)
-            .zip(&mut self.color)
-            .zip(&mut self.age)
-        {
-            if vd {
-                // Its colour came from rays through the old solution: sample it again soon.
-                *age = (*age).max(MAX_AGE / 2);
-            } else {
-                *color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
-                n += 1;
-            }
-        }
-        n
+        self.hit
+            .par_chunks(CHUNK)
+            .zip(self.vd.par_chunks(CHUNK))
+            .zip(self.color.par_chunks_mut(CHUNK))
+            .zip(self.age.par_chunks_mut(CHUNK))
+            .map(|(((hit, vd), color), age)| {
+                let mut n = 0;
+                for (((hit, &vd), color), age) in hit.iter().zip(vd).zip(color).zip(age) {
+                    if vd {
+                        // Its colour came from rays through the old solution.
+                        *age = (*age).max(MAX_AGE / 2);
+                    } else {
+                        *color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
+                        n += 1;
+                    }
+                }
+                n
+            })
+            .sum()
     }
 
     /// Ages every point and drops those reaching [`MAX_AGE`].

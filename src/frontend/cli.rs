@@ -171,7 +171,8 @@ pub struct DisplayArgs {
     /// Samples shaded per frame, as a fraction of the pixels.
     #[arg(long, default_value_t = 0.05)]
     pub budget: f32,
-    /// Threads of the display's pool (the solver uses --threads).
+    /// Threads of the display's pool while the solver runs (the solver uses --threads);
+    /// once it has converged the display uses every core.
     #[arg(long, default_value_t = 1)]
     pub display_threads: usize,
     /// Image width (default: the scene camera's).
