@@ -48,8 +48,9 @@ pub struct FrameRecord {
     pub frame: u32,
     /// Time (s) of the camera shown: the virtual clock of `stream`, the wall clock of `view`.
     pub time: f32,
-    /// Milliseconds from the frame's start to its image (the render cache's work; writing
-    /// or presenting it is not included).
+    /// Milliseconds the display spent on the frame: the render cache's work, from the
+    /// snapshot in hand to the image (the solver's step in lockstep, and writing or
+    /// presenting the image, are not included).
     pub display_ms: f64,
     /// The camera differs from the previous frame's.
     pub camera_changed: bool,
@@ -139,7 +140,6 @@ impl Display<'_> {
     /// One frame from `rig`, with `next` the camera expected one frame later (equal to `rig`
     /// when it holds still); `time` goes into the record. Returns the frame's record.
     pub fn frame(&mut self, rig: &CameraRig, next: &CameraRig, time: f32) -> &FrameRecord {
-        let t0 = Instant::now();
         if let Some(s) = self.lockstep.as_mut() {
             if !self.solved {
                 self.solved = s.step();
@@ -151,8 +151,12 @@ impl Display<'_> {
             if let Some(s) = self.slot.latest() {
                 break s;
             }
-            std::thread::yield_now();
+            // The first solver iteration can take seconds (the Soda Shoppe): sleep, not spin.
+            std::thread::sleep(std::time::Duration::from_millis(1));
         };
+        // Timed from here: the solver's work (in lockstep) and the wait for its first
+        // snapshot are not the display's.
+        let t0 = Instant::now();
         let moving = next != rig;
         let camera_changed = self.prev.is_some_and(|p| p != *rig);
         self.prev = Some(*rig);
