@@ -180,6 +180,12 @@ impl Display<'_> {
         &self.records[frame as usize]
     }
 
+    /// Whether a frame can be shown without waiting: the solver has published its first
+    /// snapshot (always, in lockstep, where the frame takes the step itself).
+    pub fn ready(&self) -> bool {
+        self.lockstep.is_some() || self.slot.latest().is_some()
+    }
+
     /// The render cache (its images and stage switches).
     pub fn cache(&mut self) -> &mut RenderCache {
         &mut self.cache

@@ -160,6 +160,14 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
         while window.is_open() && !window.is_key_down(Key::Escape) && a.frames.is_none_or(|n| f < n)
         {
             let now = Instant::now();
+            if !d.ready() {
+                // Keep the window alive while the first solver iteration runs.
+                window.set_title("radcast - solving the first iteration...");
+                window.update();
+                std::thread::sleep(std::time::Duration::from_millis(15));
+                last = now;
+                continue;
+            }
             // Long stalls (a minimised or dragged window) must not fling the camera.
             let dt = (now - last).as_secs_f32().min(0.1);
             last = now;
