@@ -217,3 +217,59 @@ fn frames_do_not_depend_on_the_pool_size() {
     let (one, two) = (run(1), run(2));
     assert!(one == two, "frames differ between 1 and 2 display threads");
 }
+
+/// Pure camera motion over a converged diffuse scene: every frame's reprojected points,
+/// culled and filled, against a direct render of the same pose (the eye moves 2.5 units a
+/// frame into the 550-unit box while it turns; a tenth of the pixels sampled a frame).
+#[test]
+fn a_moving_camera_tracks_direct_renders() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
+    let scene = Scene::load(&path).expect("bundled scene loads");
+    let (snap, accel) = prepared(&scene);
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let (w, h) = (80, 60);
+    let pose = |f: u32| {
+        let mut cam = scene.camera.clone();
+        let u = f.saturating_sub(40) as f32;
+        cam.eye.x += 1.5 * u;
+        cam.eye.z += 2.0 * u;
+        cam.target.x -= 2.0 * u;
+        CameraRig::new(&cam, w, h)
+    };
+    let mut cache = RenderCache::new(w, h, 7);
+    let (mut errors, mut rmse) = (Vec::new(), Vec::new());
+    for f in 0..70 {
+        let (rig, next) = (pose(f), pose(f + 1));
+        let budget = if f < 40 { w * h / 4 } else { w * h / 10 };
+        cache.frame(&rig, &next, &snap, &shader, budget as usize, next != rig);
+        if f >= 40 {
+            let (want, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
+            let got = to_image(w, cache.image());
+            let c = compare(&want, &got).expect("same size");
+            errors.push(c.rel_mse);
+            rmse.push(c.rmse);
+            // Reprojection neither brightens nor darkens the view.
+            for r in c.mean_ratio {
+                assert!(
+                    (r - 1.0).abs() < 0.15,
+                    "frame {f}: mean ratio {:?}",
+                    c.mean_ratio
+                );
+            }
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let p95 = errors[(errors.len() - 1) * 95 / 100];
+    let rmse = rmse.iter().sum::<f64>() / rmse.len() as f64;
+    // Measured: relMSE mean 0.15, p95 0.26; RMSE mean 0.34. Most of it is at silhouettes
+    // against the black outside of the box, where the hole filling spreads a lit neighbour
+    // a pixel into the background and the reference's 0 makes the relative error
+    // (d^2 / 0.01) large. At three times this speed and half the budget the cache falls
+    // behind: the strip the turn reveals stays black for frames (mean ratio down to 0.84,
+    // relMSE mean 0.41).
+    assert!(
+        mean < 0.3 && p95 < 0.5 && rmse < 0.6,
+        "relMSE mean {mean:.4}, p95 {p95:.4}; RMSE mean {rmse:.4}"
+    );
+}
