@@ -32,7 +32,7 @@ fn final_render(c: &mut Criterion) {
 }
 
 /// One render-cache frame at 640x480 on one thread (the display's share of this 2-core
-/// machine), the camera turning slowly, 5% of the pixels sampled: what `stream` and `view`
+/// machine), the camera swinging 9 degrees either way, 5% of the pixels sampled: what `stream` and `view`
 /// spend per frame besides writing it out.
 fn render_cache_frame(c: &mut Criterion) {
     use radcast::render::full::Shader;
@@ -47,7 +47,8 @@ fn render_cache_frame(c: &mut Criterion) {
     let (w, h) = (640, 480);
     let rig_at = |f: u32| {
         let mut cam = scene.camera.clone();
-        let a = 0.002 * f as f32;
+        // Swinging back and forth, so that every iteration sees the same kind of view.
+        let a = 0.15 * (0.02 * f as f32).sin();
         let d = cam.target - cam.eye;
         cam.target = cam.eye
             + glam::Vec3::new(
@@ -82,11 +83,27 @@ fn render_cache_frame(c: &mut Criterion) {
             })
         })
     });
+    let pool2 = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("pool");
+    g.bench_function("frame_moving_budget_5pct_2_threads", |b| {
+        b.iter(|| {
+            f += 1;
+            pool2.install(|| {
+                cache
+                    .frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true)
+                    .traced
+            })
+        })
+    });
+    // The scene's own view (the swing's centre), held still.
+    let still = rig_at(0);
     g.bench_function("frame_still_budget_5pct_1_thread", |b| {
         b.iter(|| {
             pool.install(|| {
                 cache
-                    .frame(&rig_at(f), &rig_at(f), &snap, &shader, budget, false)
+                    .frame(&still, &still, &snap, &shader, budget, false)
                     .traced
             })
         })

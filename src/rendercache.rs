@@ -111,11 +111,9 @@ pub struct RenderCache {
     height: u32,
     capacity: usize,
     pos: Vec<Vec3>,
-    age: Vec<u32>,
-    color: Vec<Rgb>,
-    /// Per point: whether its colour depends on the view (kept apart from `hit`, which the
-    /// per-frame passes would otherwise stream through for one byte).
-    vd: Vec<bool>,
+    /// Per point: colour, age and view dependence, together: the projection's gather reads
+    /// them for each pixel's winner, at random, and one cache line serves all three.
+    look: Vec<Look>,
     hit: Vec<FirstHit>,
     /// Per point: the pixel it fell on in this frame's projection ([`NONE`]: off screen).
     pix: Vec<u32>,
@@ -154,6 +152,10 @@ pub struct RenderCache {
     taken: Vec<bool>,
     /// The projection's per-pixel minimum of (depth bits, point index).
     zkey: Vec<u64>,
+    /// The second half's, when the scatter runs on two threads.
+    zkey2: Vec<u64>,
+    /// Points per age after this frame's aging.
+    age_count: [usize; MAX_AGE as usize],
     frame: u64,
     seed: u64,
     /// Whether the depth cull runs (off only to show or measure what it removes).
@@ -172,6 +174,16 @@ const STRATA: u32 = 4;
 const BAYER: [u32; 16] = [0, 10, 2, 8, 5, 15, 7, 13, 1, 11, 3, 9, 4, 14, 6, 12];
 
 const NONE: u32 = u32::MAX;
+/// What the per-pixel passes need of a point (kept apart from its first hit, which they
+/// would otherwise stream through for one byte).
+#[derive(Clone, Copy, Debug)]
+struct Look {
+    color: Rgb,
+    age: u32,
+    /// The colour depends on the view.
+    vd: bool,
+}
+
 /// A shaded sample that hit a surface, on its way into the cache.
 struct Sample {
     pix: u32,
@@ -276,9 +288,7 @@ impl RenderCache {
             height,
             capacity: ((n as f32 * CAPACITY_FACTOR) as usize).max(1),
             pos: Vec::new(),
-            age: Vec::new(),
-            color: Vec::new(),
-            vd: Vec::new(),
+            look: Vec::new(),
             hit: Vec::new(),
             pix: Vec::new(),
             epoch: 0,
@@ -299,6 +309,8 @@ impl RenderCache {
             tiles: Vec::new(),
             taken: Vec::new(),
             zkey: Vec::new(),
+            zkey2: Vec::new(),
+            age_count: [0; MAX_AGE as usize],
             frame: 0,
             seed,
             depth_cull: true,
@@ -443,17 +455,15 @@ impl RenderCache {
     fn recolour(&mut self, snap: &Snapshot) -> usize {
         self.hit
             .par_chunks(CHUNK)
-            .zip(self.vd.par_chunks(CHUNK))
-            .zip(self.color.par_chunks_mut(CHUNK))
-            .zip(self.age.par_chunks_mut(CHUNK))
-            .map(|(((hit, vd), color), age)| {
+            .zip(self.look.par_chunks_mut(CHUNK))
+            .map(|(hit, look)| {
                 let mut n = 0;
-                for (((hit, &vd), color), age) in hit.iter().zip(vd).zip(color).zip(age) {
-                    if vd {
+                for (hit, l) in hit.iter().zip(look) {
+                    if l.vd {
                         // Its colour came from rays through the old solution.
-                        *age = (*age).max(MAX_AGE / 2);
+                        l.age = l.age.max(MAX_AGE / 2);
                     } else {
-                        *color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
+                        l.color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
                         n += 1;
                     }
                 }
@@ -462,27 +472,27 @@ impl RenderCache {
             .sum()
     }
 
-    /// Ages every point and drops those reaching [`MAX_AGE`].
+    /// Ages every point, drops those reaching [`MAX_AGE`] and counts the others by age
+    /// (for [`RenderCache::place`]).
     fn age_and_evict(&mut self) {
+        self.age_count = [0; MAX_AGE as usize];
         let mut kept = 0;
         for i in 0..self.pos.len() {
-            let age = self.age[i] + 1;
+            let age = self.look[i].age + 1;
             if age >= MAX_AGE {
                 continue;
             }
             if kept != i {
                 self.pos[kept] = self.pos[i];
-                self.color[kept] = self.color[i];
-                self.vd[kept] = self.vd[i];
+                self.look[kept] = self.look[i];
                 self.hit[kept] = self.hit[i];
             }
-            self.age[kept] = age;
+            self.look[kept].age = age;
+            self.age_count[age as usize] += 1;
             kept += 1;
         }
         self.pos.truncate(kept);
-        self.age.truncate(kept);
-        self.color.truncate(kept);
-        self.vd.truncate(kept);
+        self.look.truncate(kept);
         self.hit.truncate(kept);
         self.pix.truncate(kept);
     }
@@ -490,44 +500,70 @@ impl RenderCache {
     /// Projects every point into the z-buffer (exact depth ties go to the lower index) and
     /// notes the pixel it fell on; returns the pixels covered.
     ///
-    /// Two passes. The scatter is serial and branch-free: each pixel keeps the minimum of
-    /// (depth bits, index) as one integer (positive floats order as their bits), so the
-    /// scattered loads do not wait on each other behind mispredicted branches (a compare and
-    /// branch per point spent half the pass stalled on those loads). The gather of the
-    /// winners' colour, age and view dependence then runs in parallel over pixels.
+    /// The scatter is branch-free: each pixel keeps the minimum of (depth bits, index) as
+    /// one integer (positive floats order as their bits), so the scattered loads do not wait
+    /// on each other behind mispredicted branches (a compare and branch per point spent half
+    /// the pass stalled on those loads). On a pool of two or more threads the points are
+    /// split in halves, each scattered into a z-buffer of its own; the gather then takes
+    /// the smaller key of the two (a minimum: the same whichever half ran first) and the
+    /// winner's colour, age and view dependence, in parallel over pixels.
     fn project(&mut self, rig: &CameraRig) -> usize {
         let n = self.zbuf.len();
-        self.zkey.clear();
-        self.zkey.resize(n, u64::MAX);
         let proj = Projector::new(rig);
-        for (i, (p, px)) in self.pos.iter().zip(&mut self.pix).enumerate() {
-            *px = match proj.pixel(*p) {
-                Some((k, z)) => {
-                    let key = (z.to_bits() as u64) << 32 | i as u64;
-                    self.zkey[k] = self.zkey[k].min(key);
-                    k as u32
-                }
-                None => NONE,
-            };
+        let scatter = |keys: &mut Vec<u64>, pos: &[Vec3], pix: &mut [u32], first: usize| {
+            keys.clear();
+            keys.resize(n, u64::MAX);
+            for (i, (p, px)) in pos.iter().zip(pix).enumerate() {
+                *px = match proj.pixel(*p) {
+                    Some((k, z)) => {
+                        let key = (z.to_bits() as u64) << 32 | (first + i) as u64;
+                        keys[k] = keys[k].min(key);
+                        k as u32
+                    }
+                    None => NONE,
+                };
+            }
+        };
+        let split = rayon::current_num_threads() > 1;
+        let half = if split {
+            self.pos.len() / 2
+        } else {
+            self.pos.len()
+        };
+        let (pos_a, pos_b) = self.pos.split_at(half);
+        let (pix_a, pix_b) = self.pix.split_at_mut(half);
+        let (zkey, zkey2) = (&mut self.zkey, &mut self.zkey2);
+        if split {
+            rayon::join(
+                || scatter(zkey, pos_a, pix_a, 0),
+                || scatter(zkey2, pos_b, pix_b, half),
+            );
+        } else {
+            scatter(zkey, pos_a, pix_a, 0);
+            zkey2.clear();
         }
-        let (color, age, vd) = (&self.color, &self.age, &self.vd);
+        let look = &self.look;
+        let second = &self.zkey2;
         self.zbuf
             .par_chunks_mut(CHUNK)
             .zip(self.zkey.par_chunks(CHUNK))
-            .map(|(out, keys)| {
+            .enumerate()
+            .map(|(c, (out, keys))| {
                 let mut covered = 0;
-                for (o, &key) in out.iter_mut().zip(keys) {
+                for (j, (o, &key)) in out.iter_mut().zip(keys).enumerate() {
+                    let key = second.get(c * CHUNK + j).map_or(key, |&b| key.min(b));
                     *o = if key == u64::MAX {
                         Shown::EMPTY
                     } else {
                         covered += 1;
                         let i = key as u32 as usize;
+                        let l = look[i];
                         Shown {
                             z: f32::from_bits((key >> 32) as u32),
                             point: i as u32,
-                            color: color[i],
-                            age: age[i],
-                            view_dependent: vd[i],
+                            color: l.color,
+                            age: l.age,
+                            view_dependent: l.vd,
                         }
                     };
                 }
@@ -569,9 +605,12 @@ impl RenderCache {
         if over > 0 {
             // Ages are below MAX_AGE: count them to find the age `t` at which the `over`
             // oldest points end, then take every older point and the first ones of age `t`.
-            let mut count = [0usize; MAX_AGE as usize];
-            for (&a, &t) in self.age.iter().zip(&self.taken) {
-                count[a as usize] += !t as usize;
+            // The counts of this frame's ages, less the points replaced in place.
+            let mut count = self.age_count;
+            for (&slot, f) in slots.iter().zip(&fresh) {
+                if slot != usize::MAX && !f.from_next {
+                    count[self.look[slot].age as usize] -= 1;
+                }
             }
             let (mut older, mut t) = (0, 0);
             for a in (0..MAX_AGE as usize).rev() {
@@ -583,7 +622,7 @@ impl RenderCache {
             }
             let mut ties = over.saturating_sub(older);
             for i in 0..len {
-                let a = self.age[i];
+                let a = self.look[i].age;
                 if self.taken[i] || a < t || (a == t && ties == 0) {
                     continue;
                 }
@@ -609,16 +648,20 @@ impl RenderCache {
             let h = f.hit;
             if slot < self.pos.len() {
                 self.pos[slot] = h.point;
-                self.age[slot] = 0;
-                self.color[slot] = f.color;
-                self.vd[slot] = h.view_dependent;
+                self.look[slot] = Look {
+                    color: f.color,
+                    age: 0,
+                    vd: h.view_dependent,
+                };
                 self.hit[slot] = h;
                 self.pix[slot] = NONE;
             } else {
                 self.pos.push(h.point);
-                self.age.push(0);
-                self.color.push(f.color);
-                self.vd.push(h.view_dependent);
+                self.look.push(Look {
+                    color: f.color,
+                    age: 0,
+                    vd: h.view_dependent,
+                });
                 self.hit.push(h);
                 self.pix.push(NONE);
             }
@@ -638,13 +681,13 @@ impl RenderCache {
             self.zbuf[k] = Shown {
                 z,
                 point: i as u32,
-                color: self.color[i],
+                color: self.look[i].color,
                 age: 0,
-                view_dependent: self.vd[i],
+                view_dependent: self.look[i].vd,
             };
             self.pix[i] = k as u32;
             if self.stages {
-                self.culled[k] = self.color[i];
+                self.culled[k] = self.look[i].color;
             }
         }
     }
@@ -889,15 +932,31 @@ impl RenderCache {
             above += hist[l];
         }
         let salt = self.frame.wrapping_mul(0x2545_f491_4f6c_dd1d);
-        let mut chosen: Vec<u32> = Vec::with_capacity(budget);
-        let mut ties: Vec<(u64, u32)> = Vec::with_capacity(hist[t]);
-        for (k, &p) in self.priority.iter().enumerate() {
-            match level(p).cmp(&t) {
-                std::cmp::Ordering::Greater => chosen.push(k as u32),
-                std::cmp::Ordering::Equal => ties.push((hash(k as u64 ^ salt), k as u32)),
-                std::cmp::Ordering::Less => {}
-            }
-        }
+        // Chunks in parallel, joined in chunk order: the same lists on any pool.
+        let (mut chosen, mut ties): (Vec<u32>, Vec<(u64, u32)>) = self
+            .priority
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, ps)| {
+                let (mut above, mut ties) = (Vec::new(), Vec::new());
+                for (j, &p) in ps.iter().enumerate() {
+                    let k = (c * CHUNK + j) as u32;
+                    match level(p).cmp(&t) {
+                        std::cmp::Ordering::Greater => above.push(k),
+                        std::cmp::Ordering::Equal => ties.push((hash(k as u64 ^ salt), k)),
+                        std::cmp::Ordering::Less => {}
+                    }
+                }
+                (above, ties)
+            })
+            .reduce(
+                || (Vec::new(), Vec::new()),
+                |mut a, b| {
+                    a.0.extend(b.0);
+                    a.1.extend(b.1);
+                    a
+                },
+            );
         let need = budget - above;
         if need < ties.len() {
             ties.select_nth_unstable(need);
