@@ -104,8 +104,9 @@ pub enum Stage {
 
 /// The render cache of one view size.
 ///
-/// The points are stored as a structure of arrays: the per-frame passes (age, evict,
-/// project) read only positions and ages, 16 of a point's 80 bytes.
+/// The points are stored as a structure of arrays: the per-frame passes read positions and
+/// a 20-byte record of colour, age and view dependence, not the first hits (36 bytes),
+/// which only recolouring needs.
 pub struct RenderCache {
     width: u32,
     height: u32,
@@ -326,11 +327,6 @@ impl RenderCache {
     /// True when the cache holds no point.
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
-    }
-
-    /// Frame size.
-    pub fn size(&self) -> (u32, u32) {
-        (self.width, self.height)
     }
 
     /// One frame seen from `rig`, with `next` the camera extrapolated one frame ahead;

@@ -16,7 +16,7 @@ use crate::accel::Accel;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
 use crate::render::full::{FullParams, Shader};
 use crate::render::CameraRig;
-use crate::rendercache::{FrameStats, RenderCache};
+use crate::rendercache::{FrameStats, RenderCache, Stage};
 use crate::scene::Scene;
 use crate::Rgb;
 use anyhow::{Context, Result};
@@ -194,6 +194,12 @@ impl Display<'_> {
     /// The displayed image of the last frame, row-major.
     pub fn image(&self) -> &[Rgb] {
         self.cache.image()
+    }
+
+    /// The last frame's image of `stage`, or the displayed image when the frame did not
+    /// keep that stage.
+    pub fn shown(&self, stage: Stage) -> &[Rgb] {
+        self.cache.stage(stage).unwrap_or(self.cache.image())
     }
 
     /// The records so far.

@@ -12,7 +12,6 @@ use crate::radiosity::SolverParams;
 use crate::render::CameraRig;
 use crate::rendercache::Stage;
 use crate::scene::{Camera, Scene};
-use crate::Rgb;
 use anyhow::{anyhow, Context, Result};
 use glam::Vec3;
 use minifb::{Key, KeyRepeat, ScaleMode, Window, WindowOptions};
@@ -207,21 +206,19 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
             let next = CameraRig::new(&next_cam, w, h);
             d.cache().stages = stage != Stage::Final;
             let r = d.frame(&rig, &next, (now - start).as_secs_f32()).clone();
-            let px: Vec<Rgb> = match d.cache().stage(stage) {
-                Some(px) => px.to_vec(),
-                None => d.image().to_vec(),
-            };
-            for (o, p) in buf.iter_mut().zip(&px) {
+            let px = d.shown(stage);
+            for (o, p) in buf.iter_mut().zip(px) {
                 let [r, g, b] = encode_srgb8(*p * exposure);
                 *o = (r as u32) << 16 | (g as u32) << 8 | b as u32;
             }
             window
                 .update_with_buffer(&buf, w as usize, h as usize)
                 .map_err(|e| anyhow!("showing a frame: {e}"))?;
+            // Copied only for a screenshot or a recorded frame.
             let image = || Image {
                 width: w,
                 height: h,
-                pixels: px.clone(),
+                pixels: px.to_vec(),
             };
             if shoot {
                 shots += 1;
