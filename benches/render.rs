@@ -73,30 +73,25 @@ fn render_cache_frame(c: &mut Criterion) {
     });
     let mut g = c.benchmark_group("render_cache_cornell_glass_640x480");
     g.sample_size(30);
-    g.bench_function("frame_moving_budget_5pct_1_thread", |b| {
-        b.iter(|| {
-            f += 1;
-            pool.install(|| {
-                cache
-                    .frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true)
-                    .traced
-            })
-        })
-    });
     let pool2 = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .expect("pool");
-    g.bench_function("frame_moving_budget_5pct_2_threads", |b| {
-        b.iter(|| {
-            f += 1;
-            pool2.install(|| {
-                cache
-                    .frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true)
-                    .traced
+    for (name, pool) in [
+        ("frame_moving_budget_5pct_1_thread", &pool),
+        ("frame_moving_budget_5pct_2_threads", &pool2),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                f += 1;
+                pool.install(|| {
+                    cache
+                        .frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true)
+                        .traced
+                })
             })
-        })
-    });
+        });
+    }
     // The scene's own view (the swing's centre), held still.
     let still = rig_at(0);
     g.bench_function("frame_still_budget_5pct_1_thread", |b| {

@@ -482,6 +482,7 @@ impl RenderCache {
                 self.pos[kept] = self.pos[i];
                 self.look[kept] = self.look[i];
                 self.hit[kept] = self.hit[i];
+                self.pix[kept] = self.pix[i];
             }
             self.look[kept].age = age;
             self.age_count[age as usize] += 1;

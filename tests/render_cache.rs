@@ -9,6 +9,12 @@ use radcast::rendercache::{RenderCache, Stage};
 use radcast::scene::Scene;
 use std::path::Path;
 
+/// A bundled scene, by name (`scenes/NAME.toml`).
+fn bundled(name: &str) -> Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.toml"));
+    Scene::load(&path).expect("bundled scene loads")
+}
+
 /// A draft solution of `scene`, its snapshot and accelerator: what every test here shades
 /// its samples from.
 fn prepared(scene: &Scene) -> (radcast::radiosity::Snapshot, Accel) {
@@ -26,8 +32,7 @@ fn to_image(w: u32, px: &[radcast::Rgb]) -> Image {
 /// cache shows the final render.
 #[test]
 fn a_static_camera_converges_to_the_final_render() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
-    let scene = Scene::load(&path).expect("bundled scene loads");
+    let scene = bundled("cornell");
     let (snap, accel) = prepared(&scene);
     let (w, h) = (64, 64);
     let rig = CameraRig::new(&scene.camera, w, h);
@@ -161,8 +166,7 @@ fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
 /// points of the scene aged: 18% fresh.)
 #[test]
 fn background_pixels_do_not_starve_the_scene() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/ring.toml");
-    let mut scene = Scene::load(&path).expect("bundled scene loads");
+    let mut scene = bundled("ring");
     // Look up past the back wall: about half the view is background, more pixels than the
     // budget.
     scene.camera.target = glam::Vec3::new(0.0, 3.5, 4.0);
@@ -187,8 +191,7 @@ fn background_pixels_do_not_starve_the_scene() {
 /// frames of a moving camera do not depend on the display pool's size.
 #[test]
 fn frames_do_not_depend_on_the_pool_size() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.toml");
-    let scene = Scene::load(&path).expect("bundled scene loads");
+    let scene = bundled("cornell-glass");
     let (snap, accel) = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = (96, 72);
@@ -223,8 +226,7 @@ fn frames_do_not_depend_on_the_pool_size() {
 /// frame into the 550-unit box while it turns; a tenth of the pixels sampled a frame).
 #[test]
 fn a_moving_camera_tracks_direct_renders() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
-    let scene = Scene::load(&path).expect("bundled scene loads");
+    let scene = bundled("cornell");
     let (snap, accel) = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = (80, 60);
