@@ -40,6 +40,14 @@ const CAPACITY_FACTOR: f32 = 1.25;
 /// few constants, so the levels separate them all); pixels of one level are ordered by a
 /// per-frame hash.
 const PRIORITY_LEVELS: usize = 4096;
+/// The priority of a pixel about to open under the moving camera.
+const PREDICTED: f32 = 0.9;
+
+/// The level of priority `p` (in [0, 1]).
+#[inline]
+fn level_of(p: f32) -> u16 {
+    (p.clamp(0.0, 1.0) * (PRIORITY_LEVELS - 1) as f32) as u16
+}
 
 /// What a frame did.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -104,28 +112,41 @@ pub enum Stage {
 
 /// The render cache of one view size.
 ///
-/// The points are stored as a structure of arrays: the per-frame passes read positions and
-/// a 20-byte record of colour, age and view dependence, not the first hits (36 bytes),
-/// which only recolouring needs.
+/// The points are stored as a structure of arrays: the per-frame passes read positions (one
+/// array per axis, so that the projection runs in vector registers) and a 20-byte record of
+/// colour, birth and view dependence, not the first hits (36 bytes), which only recolouring
+/// needs. A point's age is the frames since its birth on the cache's clock
+/// ([`RenderCache::now`]), so aging costs no pass; the points born in each of the last
+/// [`MAX_AGE`] frames are counted, so eviction scans the points only in a frame where some
+/// expire, and [`RenderCache::place`] finds the oldest without a scan of ages.
 pub struct RenderCache {
     width: u32,
     height: u32,
     capacity: usize,
-    pos: Vec<Vec3>,
-    /// Per point: colour, age and view dependence, together: the projection's gather reads
-    /// them for each pixel's winner, at random, and one cache line serves all three.
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    /// Per point: colour, birth and view dependence, together: the projection's gather
+    /// reads them for each pixel's winner, at random, and one cache line serves all three.
     look: Vec<Look>,
+    /// Points born on each clock tick, by tick modulo [`MAX_AGE`].
+    born_count: [usize; MAX_AGE as usize],
     hit: Vec<FirstHit>,
     /// Per point: the pixel it fell on in this frame's projection ([`NONE`]: off screen).
     pix: Vec<u32>,
     /// Epoch of the snapshot the diffuse points were last recoloured from.
     epoch: u64,
-    /// Per pixel: the point shown, after projection and culling, with what the later
-    /// passes read of it (so that they read the z-buffer in order, not the points at
-    /// random).
+    /// Per pixel: the depth of the point shown, after projection and culling (infinite
+    /// where none is), apart from the rest of the entry: the depth cull, the predicted
+    /// holes and the hole filling's occupancy read only depths.
+    depth: Vec<f32>,
+    /// Per pixel: the point shown and what the later passes read of it (so that they read
+    /// the z-buffer in order, not the points at random).
     zbuf: Vec<Shown>,
     image: Vec<Rgb>,
-    priority: Vec<f32>,
+    /// Per pixel: its priority's level (of [`PRIORITY_LEVELS`]), and the pixels per level.
+    level: Vec<u16>,
+    histogram: Vec<usize>,
     /// Per pixel: samples taken there so far (picks the next stratum).
     visits: Vec<u32>,
     /// Per pixel: the frame of its last sample ([`NEVER`] if none).
@@ -145,18 +166,17 @@ pub struct RenderCache {
     culled: Vec<Rgb>,
     priority_image: Vec<Rgb>,
     /// Scratch buffers kept between frames to reuse their allocations: the predicted
-    /// camera's coverage, the depth cull's row sums, the hole filling's tile counts.
+    /// camera's coverage, the depth cull's row sums, and the hole filling's occupancy bits
+    /// (bit x of row y set when pixel (x, y) shows a point; [`Occupancy`]).
     covered: Vec<AtomicBool>,
     row_sums: Vec<(f32, i32)>,
-    tiles: Vec<u32>,
+    occupied: Vec<u64>,
     /// Per point: replaced in place this frame (not a candidate for eviction).
     taken: Vec<bool>,
     /// The projection's per-pixel minimum of (depth bits, point index).
     zkey: Vec<u64>,
     /// The second half's, when the scatter runs on two threads.
     zkey2: Vec<u64>,
-    /// Points per age after this frame's aging.
-    age_count: [usize; MAX_AGE as usize],
     frame: u64,
     seed: u64,
     /// Whether the depth cull runs (off only to show or measure what it removes).
@@ -180,7 +200,8 @@ const NONE: u32 = u32::MAX;
 #[derive(Clone, Copy, Debug)]
 struct Look {
     color: Rgb,
-    age: u32,
+    /// The clock tick of its birth ([`RenderCache::now`]); recolouring may move it back.
+    born: u32,
     /// The colour depends on the view.
     vd: bool,
 }
@@ -203,21 +224,19 @@ struct Accum {
     view: u32,
 }
 
-/// A pixel's entry in the z-buffer.
+/// A pixel's entry in the z-buffer, but for its depth (20 bytes).
 #[derive(Clone, Copy, Debug)]
 struct Shown {
-    /// Depth along the view axis (infinite when empty).
-    z: f32,
-    /// The point's index ([`NONE`] when empty).
+    /// The point's index ([`NONE`] when empty, with an infinite depth).
     point: u32,
     color: Rgb,
-    age: u32,
+    /// Frames (below [`MAX_AGE`]).
+    age: u16,
     view_dependent: bool,
 }
 
 impl Shown {
     const EMPTY: Shown = Shown {
-        z: f32::INFINITY,
         point: NONE,
         color: Rgb::ZERO,
         age: 0,
@@ -225,25 +244,24 @@ impl Shown {
     };
 }
 
-/// Side of the square tiles whose point counts let hole filling skip large empty areas.
-const TILE: usize = 8;
-
 /// Work unit of the parallel passes over pixels and points.
 const CHUNK: usize = 16 * 1024;
 const NEVER: u64 = u64::MAX;
 
 /// [`CameraRig::project`] with its constants folded and the pixel index computed: the
-/// per-point passes project up to 1.25 points per pixel each frame.
+/// per-point passes project up to 1.25 points per pixel each frame. Its arithmetic is
+/// scalar and branch-free, so that loops over arrays of coordinates run four points to a
+/// vector register.
 #[derive(Clone, Copy)]
 struct Projector {
-    eye: Vec3,
-    forward: Vec3,
+    eye: [f32; 3],
+    forward: [f32; 3],
     /// `right` and `up` scaled to pixels at unit depth.
-    right: Vec3,
-    up: Vec3,
-    half: Vec2,
-    size: Vec2,
-    width: usize,
+    right: [f32; 3],
+    up: [f32; 3],
+    half: [f32; 2],
+    size: [f32; 2],
+    width: u32,
 }
 
 impl Projector {
@@ -252,50 +270,90 @@ impl Projector {
         let half = 0.5 * size;
         let aspect = size.x / size.y;
         Projector {
-            eye: rig.eye,
-            forward: rig.forward,
-            right: rig.right * (half.x / (rig.tan_half * aspect)),
-            up: rig.up * (half.y / rig.tan_half),
-            half,
-            size,
-            width: rig.width as usize,
+            eye: rig.eye.to_array(),
+            forward: rig.forward.to_array(),
+            right: (rig.right * (half.x / (rig.tan_half * aspect))).to_array(),
+            up: (rig.up * (half.y / rig.tan_half)).to_array(),
+            half: half.to_array(),
+            size: size.to_array(),
+            width: rig.width,
         }
     }
 
-    /// The pixel (row-major index) `p` projects to, and its depth along the view axis.
-    #[inline]
-    fn pixel(&self, p: Vec3) -> Option<(usize, f32)> {
-        let d = p - self.eye;
-        let z = d.dot(self.forward);
-        // Behind the eye, or NaN.
-        if z.is_nan() || z <= 0.0 {
-            return None;
-        }
-        let iz = 1.0 / z;
-        let x = self.half.x + d.dot(self.right) * iz;
-        let y = self.half.y - d.dot(self.up) * iz;
+    /// The pixel (row-major index) (x, y, z) projects to, or [`NONE`] (behind the eye, off
+    /// the image, or NaN), and its depth along the view axis.
+    #[inline(always)]
+    fn project(&self, x: f32, y: f32, z: f32) -> (u32, f32) {
+        let (e, f, r, u) = (self.eye, self.forward, self.right, self.up);
+        let (dx, dy, dz) = (x - e[0], y - e[1], z - e[2]);
+        let depth = dx * f[0] + dy * f[1] + dz * f[2];
+        let right = dx * r[0] + dy * r[1] + dz * r[2];
+        let up = dx * u[0] + dy * u[1] + dz * u[2];
+        (self.pixel_at(depth, right, up), depth)
+    }
+
+    /// The pixel of the point whose offset from the eye has these dot products with
+    /// `forward`, `right` and `up`, or [`NONE`].
+    #[inline(always)]
+    fn pixel_at(&self, depth: f32, right: f32, up: f32) -> u32 {
+        let iz = 1.0 / depth;
+        let sx = self.half[0] + right * iz;
+        let sy = self.half[1] - up * iz;
         // NaN fails every comparison, so it lands nowhere.
-        (x >= 0.0 && y >= 0.0 && x < self.size.x && y < self.size.y)
-            .then(|| (y as usize * self.width + x as usize, z))
+        let inside =
+            (depth > 0.0) & (sx >= 0.0) & (sy >= 0.0) & (sx < self.size[0]) & (sy < self.size[1]);
+        // Off the image the index is discarded.
+        let k = floor_small(sy)
+            .wrapping_mul(self.width)
+            .wrapping_add(floor_small(sx));
+        if inside {
+            k
+        } else {
+            NONE
+        }
     }
 }
+
+/// `v` rounded down, for `v` in [0, 2^22) (at an integer it may be one less, never below
+/// 0; any other `v` gives some number). The sum `(v - 0.5) + 1.5 * 2^23` lies in
+/// [2^23, 2^24), where the floats are the integers, so the addition rounds `v - 0.5` to the
+/// nearest integer, and the bits past those of 1.5 * 2^23 hold it: two additions, where the
+/// saturating casts cost a fifth of the projection.
+#[inline(always)]
+fn floor_small(v: f32) -> u32 {
+    ((v - 0.5) + 12_582_912.0)
+        .to_bits()
+        .wrapping_sub(0x4b40_0000)
+}
+
+/// Points projected per block: the projection fills a block's pixels and depths in vector
+/// registers, then scatters them.
+const BLOCK: usize = 256;
 
 impl RenderCache {
     /// An empty cache for `width x height` frames.
     pub fn new(width: u32, height: u32, seed: u64) -> Self {
         let n = (width * height) as usize;
+        let capacity = ((n as f32 * CAPACITY_FACTOR) as usize).max(1);
         RenderCache {
             width,
             height,
-            capacity: ((n as f32 * CAPACITY_FACTOR) as usize).max(1),
-            pos: Vec::new(),
-            look: Vec::new(),
-            hit: Vec::new(),
-            pix: Vec::new(),
+            capacity,
+            // Allocated at once: growing them one frame would copy 27 MB at 640x480 (a
+            // 100 ms frame).
+            xs: Vec::with_capacity(capacity),
+            ys: Vec::with_capacity(capacity),
+            zs: Vec::with_capacity(capacity),
+            look: Vec::with_capacity(capacity),
+            born_count: [0; MAX_AGE as usize],
+            hit: Vec::with_capacity(capacity),
+            pix: Vec::with_capacity(capacity),
             epoch: 0,
+            depth: vec![f32::INFINITY; n],
             zbuf: vec![Shown::EMPTY; n],
             image: vec![Rgb::ZERO; n],
-            priority: vec![0.0; n],
+            level: vec![0; n],
+            histogram: vec![0; PRIORITY_LEVELS],
             visits: vec![0; n],
             sampled_at: vec![NEVER; n],
             accum: vec![Accum::default(); n],
@@ -307,11 +365,10 @@ impl RenderCache {
             priority_image: Vec::new(),
             covered: Vec::new(),
             row_sums: Vec::new(),
-            tiles: Vec::new(),
+            occupied: Vec::new(),
             taken: Vec::new(),
             zkey: Vec::new(),
             zkey2: Vec::new(),
-            age_count: [0; MAX_AGE as usize],
             frame: 0,
             seed,
             depth_cull: true,
@@ -321,12 +378,24 @@ impl RenderCache {
 
     /// Points held.
     pub fn len(&self) -> usize {
-        self.pos.len()
+        self.xs.len()
     }
 
     /// True when the cache holds no point.
     pub fn is_empty(&self) -> bool {
-        self.pos.is_empty()
+        self.xs.is_empty()
+    }
+
+    /// The clock points are born on: the frame number, offset by [`MAX_AGE`] so that a
+    /// birth moved back by recolouring stays positive (it wraps after 4e9 frames).
+    fn now(&self) -> u32 {
+        (self.frame + MAX_AGE as u64) as u32
+    }
+
+    /// Empties pixel `k` of the z-buffer.
+    fn clear_pixel(&mut self, k: usize) {
+        self.depth[k] = f32::INFINITY;
+        self.zbuf[k] = Shown::EMPTY;
     }
 
     /// One frame seen from `rig`, with `next` the camera extrapolated one frame ahead;
@@ -360,9 +429,9 @@ impl RenderCache {
             st.recoloured = self.recolour(snapshot);
             self.epoch = snapshot.epoch();
         }
-        self.age_and_evict();
+        self.evict();
         st.projected = self.project(rig);
-        st.points = self.pos.len();
+        st.points = self.len();
         if self.stages {
             self.raw = self.zbuf_colours();
         } else {
@@ -449,46 +518,69 @@ impl RenderCache {
     /// chunks of points: on a new snapshot this was the slowest pass of a frame);
     /// view-dependent ones are aged to be sampled again soon. Returns the points recoloured.
     fn recolour(&mut self, snap: &Snapshot) -> usize {
-        self.hit
+        let stale = self.now() - MAX_AGE / 2;
+        let (n, moved) = self
+            .hit
             .par_chunks(CHUNK)
             .zip(self.look.par_chunks_mut(CHUNK))
             .map(|(hit, look)| {
-                let mut n = 0;
+                let (mut n, mut moved) = (0, Vec::new());
                 for (hit, l) in hit.iter().zip(look) {
                     if l.vd {
                         // Its colour came from rays through the old solution.
-                        l.age = l.age.max(MAX_AGE / 2);
+                        if l.born > stale {
+                            moved.push(l.born);
+                            l.born = stale;
+                        }
                     } else {
                         l.color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
                         n += 1;
                     }
                 }
-                n
+                (n, moved)
             })
-            .sum()
+            .reduce(
+                || (0, Vec::new()),
+                |mut a, b| {
+                    a.1.extend(b.1);
+                    (a.0 + b.0, a.1)
+                },
+            );
+        for &b in &moved {
+            self.born_count[(b % MAX_AGE) as usize] -= 1;
+        }
+        self.born_count[(stale % MAX_AGE) as usize] += moved.len();
+        n
     }
 
-    /// Ages every point, drops those reaching [`MAX_AGE`] and counts the others by age
-    /// (for [`RenderCache::place`]).
-    fn age_and_evict(&mut self) {
-        self.age_count = [0; MAX_AGE as usize];
+    /// Drops the points reaching [`MAX_AGE`]: those born on the tick whose slot the clock
+    /// now reuses. Points keep their order. A frame where none expires (the counts say so)
+    /// costs nothing.
+    fn evict(&mut self) {
+        let now = self.now();
+        let slot = (now % MAX_AGE) as usize;
+        if self.born_count[slot] == 0 {
+            return;
+        }
+        self.born_count[slot] = 0;
         let mut kept = 0;
-        for i in 0..self.pos.len() {
-            let age = self.look[i].age + 1;
-            if age >= MAX_AGE {
+        for i in 0..self.len() {
+            if now - self.look[i].born >= MAX_AGE {
                 continue;
             }
             if kept != i {
-                self.pos[kept] = self.pos[i];
+                self.xs[kept] = self.xs[i];
+                self.ys[kept] = self.ys[i];
+                self.zs[kept] = self.zs[i];
                 self.look[kept] = self.look[i];
                 self.hit[kept] = self.hit[i];
                 self.pix[kept] = self.pix[i];
             }
-            self.look[kept].age = age;
-            self.age_count[age as usize] += 1;
             kept += 1;
         }
-        self.pos.truncate(kept);
+        self.xs.truncate(kept);
+        self.ys.truncate(kept);
+        self.zs.truncate(kept);
         self.look.truncate(kept);
         self.hit.truncate(kept);
         self.pix.truncate(kept);
@@ -497,76 +589,92 @@ impl RenderCache {
     /// Projects every point into the z-buffer (exact depth ties go to the lower index) and
     /// notes the pixel it fell on; returns the pixels covered.
     ///
-    /// The scatter is branch-free: each pixel keeps the minimum of (depth bits, index) as
-    /// one integer (positive floats order as their bits), so the scattered loads do not wait
-    /// on each other behind mispredicted branches (a compare and branch per point spent half
-    /// the pass stalled on those loads). On a pool of two or more threads the points are
-    /// split in halves, each scattered into a z-buffer of its own; the gather then takes
-    /// the smaller key of the two (a minimum: the same whichever half ran first) and the
-    /// winner's colour, age and view dependence, in parallel over pixels.
+    /// Points are projected in blocks of [`BLOCK`] (vectorised), then scattered. The scatter
+    /// is branch-free: each pixel keeps the minimum of (depth bits, index) as one integer
+    /// (positive floats order as their bits), and a point off the image goes to a spare
+    /// entry past the last pixel, so the scattered loads do not wait on each other behind
+    /// mispredicted branches. On a pool of two or more threads the points are split in
+    /// halves, each scattered into a z-buffer of its own; the gather then takes the smaller
+    /// key of the two (a minimum: the same whichever half ran first) and the winner's
+    /// colour, age and view dependence, in parallel over pixels.
     fn project(&mut self, rig: &CameraRig) -> usize {
         let n = self.zbuf.len();
         let proj = Projector::new(rig);
-        let scatter = |keys: &mut Vec<u64>, pos: &[Vec3], pix: &mut [u32], first: usize| {
+        let scatter = |keys: &mut Vec<u64>, first: usize, pix: &mut [u32]| {
             keys.clear();
-            keys.resize(n, u64::MAX);
-            for (i, (p, px)) in pos.iter().zip(pix).enumerate() {
-                *px = match proj.pixel(*p) {
-                    Some((k, z)) => {
-                        let key = (z.to_bits() as u64) << 32 | (first + i) as u64;
-                        keys[k] = keys[k].min(key);
-                        k as u32
-                    }
-                    None => NONE,
-                };
+            keys.resize(n + 1, u64::MAX);
+            let (xs, ys, zs) = (&self.xs[first..], &self.ys[first..], &self.zs[first..]);
+            let (mut ks, mut ds) = ([0u32; BLOCK], [0u32; BLOCK]);
+            for (b, px) in pix.chunks_mut(BLOCK).enumerate() {
+                let at = b * BLOCK;
+                let m = px.len();
+                for ((k, d), ((x, y), z)) in ks[..m].iter_mut().zip(&mut ds[..m]).zip(
+                    xs[at..at + m]
+                        .iter()
+                        .zip(&ys[at..at + m])
+                        .zip(&zs[at..at + m]),
+                ) {
+                    let (p, z) = proj.project(*x, *y, *z);
+                    *k = p;
+                    *d = z.to_bits();
+                }
+                for (j, (out, (&k, &d))) in px.iter_mut().zip(ks.iter().zip(&ds)).enumerate() {
+                    *out = k;
+                    let slot = if k == NONE { n } else { k as usize };
+                    let key = (d as u64) << 32 | (first + at + j) as u64;
+                    keys[slot] = keys[slot].min(key);
+                }
             }
         };
+        let len = self.len();
         let split = rayon::current_num_threads() > 1;
-        let half = if split {
-            self.pos.len() / 2
-        } else {
-            self.pos.len()
-        };
-        let (pos_a, pos_b) = self.pos.split_at(half);
+        let half = if split { len / 2 } else { len };
         let (pix_a, pix_b) = self.pix.split_at_mut(half);
-        let (zkey, zkey2) = (&mut self.zkey, &mut self.zkey2);
+        let (mut zkey, mut zkey2) = (
+            std::mem::take(&mut self.zkey),
+            std::mem::take(&mut self.zkey2),
+        );
         if split {
             rayon::join(
-                || scatter(zkey, pos_a, pix_a, 0),
-                || scatter(zkey2, pos_b, pix_b, half),
+                || scatter(&mut zkey, 0, pix_a),
+                || scatter(&mut zkey2, half, pix_b),
             );
         } else {
-            scatter(zkey, pos_a, pix_a, 0);
+            scatter(&mut zkey, 0, pix_a);
             zkey2.clear();
         }
-        let look = &self.look;
-        let second = &self.zkey2;
-        self.zbuf
+        let (look, second, now) = (&self.look, &zkey2, self.now());
+        let covered = self
+            .zbuf
             .par_chunks_mut(CHUNK)
-            .zip(self.zkey.par_chunks(CHUNK))
+            .zip(self.depth.par_chunks_mut(CHUNK))
+            .zip(zkey[..n].par_chunks(CHUNK))
             .enumerate()
-            .map(|(c, (out, keys))| {
+            .map(|(c, ((out, depth), keys))| {
                 let mut covered = 0;
-                for (j, (o, &key)) in out.iter_mut().zip(keys).enumerate() {
+                for (j, ((o, z), &key)) in out.iter_mut().zip(depth).zip(keys).enumerate() {
                     let key = second.get(c * CHUNK + j).map_or(key, |&b| key.min(b));
-                    *o = if key == u64::MAX {
-                        Shown::EMPTY
+                    if key == u64::MAX {
+                        *o = Shown::EMPTY;
+                        *z = f32::INFINITY;
                     } else {
                         covered += 1;
                         let i = key as u32 as usize;
                         let l = look[i];
-                        Shown {
-                            z: f32::from_bits((key >> 32) as u32),
+                        *o = Shown {
                             point: i as u32,
                             color: l.color,
-                            age: l.age,
+                            age: (now - l.born) as u16,
                             view_dependent: l.vd,
-                        }
-                    };
+                        };
+                        *z = f32::from_bits((key >> 32) as u32);
+                    }
                 }
                 covered
             })
-            .sum()
+            .sum();
+        (self.zkey, self.zkey2) = (zkey, zkey2);
+        covered
     }
 
     /// The colour of the point each pixel shows (black where none).
@@ -582,7 +690,7 @@ impl RenderCache {
     /// its speed). The other samples take free capacity, then the oldest points (ties: the
     /// lowest index), which leave the z-buffer.
     fn place(&mut self, fresh: Vec<Sample>) -> Vec<usize> {
-        let len = self.pos.len();
+        let (len, now) = (self.len(), self.now());
         let mut slots = vec![usize::MAX; fresh.len()];
         self.taken.clear();
         self.taken.resize(len, false);
@@ -603,10 +711,11 @@ impl RenderCache {
             // Ages are below MAX_AGE: count them to find the age `t` at which the `over`
             // oldest points end, then take every older point and the first ones of age `t`.
             // The counts of this frame's ages, less the points replaced in place.
-            let mut count = self.age_count;
-            for (&slot, f) in slots.iter().zip(&fresh) {
-                if slot != usize::MAX && !f.from_next {
-                    count[self.look[slot].age as usize] -= 1;
+            let mut count: [usize; MAX_AGE as usize] =
+                std::array::from_fn(|a| self.born_count[((now - a as u32) % MAX_AGE) as usize]);
+            for &slot in &slots {
+                if slot != usize::MAX {
+                    count[(now - self.look[slot].born) as usize] -= 1;
                 }
             }
             let (mut older, mut t) = (0, 0);
@@ -617,19 +726,41 @@ impl RenderCache {
                 }
                 older += count[a];
             }
-            let mut ties = over.saturating_sub(older);
-            for i in 0..len {
-                let a = self.look[i].age;
-                if self.taken[i] || a < t || (a == t && ties == 0) {
-                    continue;
-                }
-                if a == t {
-                    ties -= 1;
-                }
+            // The older points and those of age `t`, in index order, in parallel over
+            // chunks; then all the older ones and the first ties.
+            let ties = over.saturating_sub(older);
+            let (look, taken) = (&self.look, &self.taken);
+            let (old, mut tied) = look
+                .par_chunks(CHUNK)
+                .zip(taken.par_chunks(CHUNK))
+                .enumerate()
+                .map(|(c, (look, taken))| {
+                    let (mut old, mut tied) = (Vec::new(), Vec::new());
+                    for (j, (l, &taken)) in look.iter().zip(taken).enumerate() {
+                        let a = now - l.born;
+                        if !taken && a >= t {
+                            if a > t { &mut old } else { &mut tied }.push(c * CHUNK + j);
+                        }
+                    }
+                    (old, tied)
+                })
+                .reduce(
+                    || (Vec::new(), Vec::new()),
+                    |mut a, b| {
+                        a.0.extend(b.0);
+                        a.1.extend(b.1);
+                        a
+                    },
+                );
+            tied.truncate(ties);
+            let mut victims = old;
+            victims.extend(tied);
+            victims.sort_unstable();
+            for i in victims {
                 others.push(i);
                 let k = self.pix[i];
                 if k != NONE && self.zbuf[k as usize].point == i as u32 {
-                    self.zbuf[k as usize] = Shown::EMPTY;
+                    self.clear_pixel(k as usize);
                 }
             }
         }
@@ -643,25 +774,27 @@ impl RenderCache {
                 continue;
             }
             let h = f.hit;
-            if slot < self.pos.len() {
-                self.pos[slot] = h.point;
-                self.look[slot] = Look {
-                    color: f.color,
-                    age: 0,
-                    vd: h.view_dependent,
-                };
+            let look = Look {
+                color: f.color,
+                born: now,
+                vd: h.view_dependent,
+            };
+            if slot < self.len() {
+                let old = self.look[slot].born;
+                self.born_count[(old % MAX_AGE) as usize] -= 1;
+                (self.xs[slot], self.ys[slot], self.zs[slot]) = h.point.into();
+                self.look[slot] = look;
                 self.hit[slot] = h;
                 self.pix[slot] = NONE;
             } else {
-                self.pos.push(h.point);
-                self.look.push(Look {
-                    color: f.color,
-                    age: 0,
-                    vd: h.view_dependent,
-                });
+                self.xs.push(h.point.x);
+                self.ys.push(h.point.y);
+                self.zs.push(h.point.z);
+                self.look.push(look);
                 self.hit.push(h);
                 self.pix.push(NONE);
             }
+            self.born_count[(now % MAX_AGE) as usize] += 1;
             placed.push(slot);
         }
         placed
@@ -672,11 +805,13 @@ impl RenderCache {
     fn splat(&mut self, rig: &CameraRig, slots: &[usize]) {
         let proj = Projector::new(rig);
         for &i in slots {
-            let Some((k, z)) = proj.pixel(self.pos[i]) else {
+            let (k, z) = proj.project(self.xs[i], self.ys[i], self.zs[i]);
+            if k == NONE {
                 continue;
-            };
+            }
+            let k = k as usize;
+            self.depth[k] = z;
             self.zbuf[k] = Shown {
-                z,
                 point: i as u32,
                 color: self.look[i].color,
                 age: 0,
@@ -696,40 +831,53 @@ impl RenderCache {
     fn cull(&mut self) -> usize {
         let (w, h) = (self.width as usize, self.height as usize);
         self.row_sums.resize(w * h, (0.0, 0));
-        self.zbuf
+        self.depth
             .par_chunks(w)
             .zip(self.row_sums.par_chunks_mut(w))
             .for_each(|(row, sums)| {
+                // Each pixel's term: its depth and 1, or 0 and 0 when empty.
+                let term = |z: f32| if z.is_finite() { (z, 1) } else { (0.0, 0) };
+                let add = |a: (f32, i32), b: (f32, i32)| (a.0 + b.0, a.1 + b.1);
+                let mut prev = (0.0, 0);
+                let mut here = term(row[0]);
                 for (x, s) in sums.iter_mut().enumerate() {
-                    *s = (0.0, 0);
-                    for p in &row[x.saturating_sub(1)..(x + 2).min(w)] {
-                        if p.point != NONE {
-                            s.0 += p.z;
-                            s.1 += 1;
-                        }
-                    }
+                    let next = if x + 1 < w {
+                        term(row[x + 1])
+                    } else {
+                        (0.0, 0)
+                    };
+                    *s = add(add(prev, here), next);
+                    (prev, here) = (here, next);
                 }
             });
         let sums = &self.row_sums;
-        self.zbuf
+        self.depth
             .par_chunks_mut(w)
+            .zip(self.zbuf.par_chunks_mut(w))
             .enumerate()
-            .map(|(y, row)| {
+            .map(|(y, (depth, row))| {
+                let mid = &sums[y * w..(y + 1) * w];
+                let above = &sums[y.saturating_sub(1) * w..][..w];
+                let below = &sums[(y + 1).min(h - 1) * w..][..w];
+                let (first, last) = (y == 0, y + 1 == h);
                 let mut culled = 0;
-                for (x, zi) in row.iter_mut().enumerate() {
-                    if zi.point == NONE {
+                for (x, (z, shown)) in depth.iter_mut().zip(row).enumerate() {
+                    if !z.is_finite() {
                         continue;
                     }
-                    let z = zi.z;
                     // The centre is in its own row's sum: take it out.
-                    let (mut sum, mut n) = (-z, -1);
-                    for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                        let s = sums[yy * w + x];
-                        sum += s.0;
-                        n += s.1;
+                    let (mut sum, mut n) = (mid[x].0 - *z, mid[x].1 - 1);
+                    if !first {
+                        sum += above[x].0;
+                        n += above[x].1;
                     }
-                    if n > 0 && z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
-                        *zi = Shown::EMPTY;
+                    if !last {
+                        sum += below[x].0;
+                        n += below[x].1;
+                    }
+                    if n > 0 && *z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
+                        *z = f32::INFINITY;
+                        *shown = Shown::EMPTY;
                         culled += 1;
                     }
                 }
@@ -743,30 +891,18 @@ impl RenderCache {
     /// corner) over the neighbours' points, else, where no 3x3 neighbour has a point, the
     /// 7x7 mean (the prefilter). Both take only the neighbours within the depth tolerance of
     /// the nearest one, so that a hole the depth cull opened in a near surface is filled from
-    /// that surface, not from what lies behind it. Point counts per 8x8 tile let a pixel far
-    /// inside a hole (the background) skip the 7x7 window. Rows run in parallel on the
-    /// current pool. Returns (pixels filled, pixels left empty, the fraction of pixels
-    /// fresh: showing a young point, or whose recent sample saw nothing, the background).
+    /// that surface, not from what lies behind it. The windows visit only the pixels that
+    /// show a point, found from per-row occupancy bits: a hole's window is mostly empty
+    /// (scanning every entry of the 7x7 windows cost 40 ms on a frame of a nearly empty
+    /// cache). Rows run in parallel on the current pool. Returns (pixels filled, pixels left
+    /// empty, the fraction of pixels fresh: showing a young point, or whose recent sample saw
+    /// nothing, the background).
     fn interpolate(&mut self) -> (usize, usize, f64) {
         let (w, h) = (self.width as usize, self.height as usize);
-        let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
-        self.tiles.clear();
-        self.tiles.resize(tw * th, 0);
-        for (y, row) in self.zbuf.chunks(w).enumerate() {
-            let tiles = &mut self.tiles[(y / TILE) * tw..(y / TILE + 1) * tw];
-            for (x, p) in row.iter().enumerate() {
-                tiles[x / TILE] += (p.point != NONE) as u32;
-            }
-        }
-        let (zbuf, accum, tiles, sampled_at) =
-            (&self.zbuf, &self.accum, &self.tiles, &self.sampled_at);
+        let occ = Occupancy::build(&self.depth, w, h, std::mem::take(&mut self.occupied));
+        let (zbuf, depth) = (&self.zbuf, &self.depth);
+        let (accum, sampled_at) = (&self.accum, &self.sampled_at);
         let (still, view, frame) = (self.still, self.view, self.frame);
-        // Whether any point lies in the tiles the 7x7 window around (x, y) touches.
-        let near_points = |x: usize, y: usize| {
-            let (x0, x1) = (x.saturating_sub(3) / TILE, (x + 3).min(w - 1) / TILE);
-            let (y0, y1) = (y.saturating_sub(3) / TILE, (y + 3).min(h - 1) / TILE);
-            (y0..=y1).any(|ty| (x0..=x1).any(|tx| tiles[ty * tw + tx] > 0))
-        };
         let counts: Vec<(usize, usize, usize)> = self
             .image
             .par_chunks_mut(w)
@@ -777,18 +913,16 @@ impl RenderCache {
                     let k = y * w + x;
                     if zbuf[k].point != NONE {
                         *px = zbuf[k].color;
-                        fresh += (zbuf[k].age < FRESH_AGE) as usize;
+                        fresh += (u32::from(zbuf[k].age) < FRESH_AGE) as usize;
                     } else {
                         // A pixel whose recent sample saw nothing (background) is fresh.
                         let at = sampled_at[k];
                         fresh += (at != NEVER && frame - at < FRESH_AGE as u64) as usize;
                         // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
                         let weight = |d: usize| [4.0, 2.0, 1.0][d];
-                        let fill = window_mean(zbuf, w, h, (x, y), 1, weight).or_else(|| {
-                            near_points(x, y)
-                                .then(|| window_mean(zbuf, w, h, (x, y), 3, |_| 1.0))
-                                .flatten()
-                        });
+                        let fill = occ
+                            .window_mean(depth, zbuf, (x, y), 1, weight)
+                            .or_else(|| occ.window_mean(depth, zbuf, (x, y), 3, |_| 1.0));
                         match fill {
                             Some(c) => {
                                 *px = c;
@@ -810,6 +944,7 @@ impl RenderCache {
                 (filled, empty, fresh)
             })
             .collect();
+        self.occupied = occ.into_words();
         let (filled, empty, fresh) = counts
             .into_iter()
             .fold((0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
@@ -837,37 +972,57 @@ impl RenderCache {
             2.0 * rig.tan_half * aspect / w as f32,
             2.0 * rig.tan_half / h as f32,
         );
+        // Pixel (x, y) at depth z is the point `eye + z (base_y + a_x right)`, so each of
+        // its coordinates under `next` (dotted with a vector v of `ahead`) is
+        // `e.v + z (base_y.v + a_x right.v)`: three numbers per vector and row.
+        let shift = rig.eye - next.eye;
+        let v = [
+            Vec3::from(ahead.forward),
+            Vec3::from(ahead.right),
+            Vec3::from(ahead.up),
+        ];
+        let (e, r) = (v.map(|v| shift.dot(v)), v.map(|v| rig.right.dot(v)));
         // Rows in parallel: marks from different rows may land on one pixel, so the marks
         // are atomic (plain stores on x86; nothing is read back until the pass is over).
+        // Empty pixels have an infinite depth and land nowhere (NaN or behind).
         let covered = &self.covered;
-        self.zbuf.par_chunks(w).enumerate().for_each(|(y, row)| {
+        self.depth.par_chunks(w).enumerate().for_each(|(y, row)| {
             let b = rig.tan_half - (y as f32 + 0.5) * sy;
             let base = rig.forward + b * rig.up;
-            for (x, p) in row.iter().enumerate() {
-                if p.point == NONE {
-                    continue;
+            let base = v.map(|v| base.dot(v));
+            let mut ks = [0u32; BLOCK];
+            for (c, zs) in row.chunks(BLOCK).enumerate() {
+                for (i, (k, &z)) in ks.iter_mut().zip(zs).enumerate() {
+                    let a = ((c * BLOCK + i) as f32 + 0.5) * sx - rig.tan_half * aspect;
+                    let [d, right, up] = [0, 1, 2].map(|j| e[j] + z * (base[j] + a * r[j]));
+                    *k = ahead.pixel_at(d, right, up);
                 }
-                let a = (x as f32 + 0.5) * sx - rig.tan_half * aspect;
-                let world = rig.eye + p.z * (base + a * rig.right);
-                if let Some((k, _)) = ahead.pixel(world) {
-                    covered[k].store(true, Ordering::Relaxed);
+                for &k in &ks[..zs.len()] {
+                    if k != NONE {
+                        covered[k as usize].store(true, Ordering::Relaxed);
+                    }
                 }
             }
         });
     }
 
-    /// The priority of every pixel, in parallel over chunks of pixels.
+    /// The priority of every pixel, as a level of [`PRIORITY_LEVELS`], and the histogram of
+    /// the levels, in parallel over chunks of pixels.
     fn prioritise(&mut self, moving: bool) {
         let frame = self.frame;
         let (zbuf, sampled_at, covered) = (&self.zbuf, &self.sampled_at, &self.covered);
-        self.priority
+        let hist = self
+            .level
             .par_chunks_mut(CHUNK)
             .enumerate()
-            .for_each(|(c, out)| {
-                for (j, pr) in out.iter_mut().enumerate() {
+            .map(|(c, out)| {
+                // Four interleaved histograms: neighbours often share a level, and
+                // increments of one counter in a row wait on each other.
+                let mut hist = vec![0usize; 4 * PRIORITY_LEVELS];
+                for (j, level) in out.iter_mut().enumerate() {
                     let k = c * CHUNK + j;
                     let p = zbuf[k];
-                    *pr = if p.point == NONE {
+                    let mut pr = if p.point == NONE {
                         // An empty pixel is urgent, unless its last sample saw nothing
                         // (background): then it ages like a point on the same scale, or it
                         // would take the budget from the scene's points.
@@ -884,64 +1039,104 @@ impl RenderCache {
                     // Holes about to open under the moving camera (a still one predicts
                     // only the background, which would take the whole budget).
                     if moving && !covered[k].load(Ordering::Relaxed) {
-                        *pr = pr.max(0.9);
+                        pr = pr.max(PREDICTED);
                     }
+                    *level = level_of(pr);
+                    hist[(j % 4) * PRIORITY_LEVELS + *level as usize] += 1;
                 }
-            });
-        if self.stages {
-            self.priority_image.clear();
-            self.priority_image
-                .extend(self.priority.iter().map(|&p| Rgb::splat(p.min(1.0))));
-        }
-    }
-
-    /// The `budget` highest-priority pixels, in pixel order, and whether each is sampled
-    /// from the predicted camera (a hole that is about to open). Priorities are ranked by a
-    /// histogram of [`PRIORITY_LEVELS`] levels; within the level where the budget ends,
-    /// pixels are taken by a per-frame hash, so that equal priorities spread over the image.
-    fn choose(&self, budget: usize) -> Vec<(u32, bool)> {
-        let budget = budget.min(self.priority.len());
-        if budget == 0 {
-            return Vec::new();
-        }
-        let level = |p: f32| (p.clamp(0.0, 1.0) * (PRIORITY_LEVELS - 1) as f32) as usize;
-        let hist = self
-            .priority
-            .par_chunks(CHUNK)
-            .map(|c| {
-                let mut hist = vec![0usize; PRIORITY_LEVELS];
-                for &p in c {
-                    hist[level(p)] += 1;
-                }
-                hist
+                let (a, b) = hist.split_at(2 * PRIORITY_LEVELS);
+                let (a, a2) = a.split_at(PRIORITY_LEVELS);
+                let (b, b2) = b.split_at(PRIORITY_LEVELS);
+                (0..PRIORITY_LEVELS)
+                    .map(|l| a[l] + a2[l] + b[l] + b2[l])
+                    .collect::<Vec<usize>>()
             })
             .reduce_with(|mut a, b| {
                 a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
                 a
-            })
-            .unwrap_or_default();
-        let (mut above, mut t) = (0, 0);
+            });
+        self.histogram = hist.unwrap_or_else(|| vec![0; PRIORITY_LEVELS]);
+        if self.stages {
+            let top = (PRIORITY_LEVELS - 1) as f32;
+            self.priority_image.clear();
+            self.priority_image
+                .extend(self.level.iter().map(|&l| Rgb::splat(l as f32 / top)));
+        }
+    }
+
+    /// The `budget` highest-priority pixels, in pixel order, and whether each is sampled
+    /// from the predicted camera (a hole that is about to open). Priorities are ranked by
+    /// their levels' histogram; within the level where the budget ends, pixels are taken by
+    /// a per-frame hash, so that equal priorities spread over the image.
+    fn choose(&self, budget: usize) -> Vec<(u32, bool)> {
+        let budget = budget.min(self.level.len());
+        if budget == 0 {
+            return Vec::new();
+        }
+        let hist = &self.histogram;
+        let (mut above, mut t) = (0, 0u16);
         for l in (0..PRIORITY_LEVELS).rev() {
             if above + hist[l] >= budget {
-                t = l;
+                t = l as u16;
                 break;
             }
             above += hist[l];
         }
         let salt = self.frame.wrapping_mul(0x2545_f491_4f6c_dd1d);
-        // Chunks in parallel, joined in chunk order: the same lists on any pool.
-        let (mut chosen, mut ties): (Vec<u32>, Vec<(u64, u32)>) = self
-            .priority
+        // The tie level often holds several times the pixels still needed (a third of the
+        // image are predicted holes in a walk forward). Only those whose hash falls below a
+        // bound are kept: the bound expects `need` plus five standard deviations of them,
+        // and the smallest `need` hashes of all ties are then among them (if too few are,
+        // all ties are taken again).
+        let need = budget - above;
+        let expect = (need as f64 + 5.0 * (need as f64).sqrt() + 16.0) / hist[t as usize] as f64;
+        let bound = if expect >= 1.0 {
+            u64::MAX
+        } else {
+            (expect * u64::MAX as f64) as u64
+        };
+        let (mut chosen, ties) = self.collect(t, salt, bound);
+        let mut ties = if ties.len() < need {
+            self.collect(t, salt, u64::MAX).1
+        } else {
+            ties
+        };
+        if need < ties.len() {
+            ties.select_nth_unstable(need);
+        }
+        chosen.extend(ties[..need].iter().map(|&(_, k)| k));
+        chosen.sort_unstable();
+        let predicted = level_of(PREDICTED);
+        chosen
+            .into_iter()
+            .map(|k| {
+                let k_ = k as usize;
+                (
+                    k,
+                    self.zbuf[k_].point != NONE && self.level[k_] >= predicted,
+                )
+            })
+            .collect()
+    }
+
+    /// The pixels above level `t`, and those at `t` whose hash (salted) is below `bound`
+    /// with their hashes, in pixel order; chunks in parallel, joined in chunk order (the
+    /// same lists on any pool).
+    fn collect(&self, t: u16, salt: u64, bound: u64) -> (Vec<u32>, Vec<(u64, u32)>) {
+        self.level
             .par_chunks(CHUNK)
             .enumerate()
-            .map(|(c, ps)| {
+            .map(|(c, ls)| {
                 let (mut above, mut ties) = (Vec::new(), Vec::new());
-                for (j, &p) in ps.iter().enumerate() {
+                for (j, &l) in ls.iter().enumerate() {
                     let k = (c * CHUNK + j) as u32;
-                    match level(p).cmp(&t) {
-                        std::cmp::Ordering::Greater => above.push(k),
-                        std::cmp::Ordering::Equal => ties.push((hash(k as u64 ^ salt), k)),
-                        std::cmp::Ordering::Less => {}
+                    if l > t {
+                        above.push(k);
+                    } else if l == t {
+                        let h = hash(k as u64 ^ salt);
+                        if h <= bound {
+                            ties.push((h, k));
+                        }
                     }
                 }
                 (above, ties)
@@ -953,20 +1148,7 @@ impl RenderCache {
                     a.1.extend(b.1);
                     a
                 },
-            );
-        let need = budget - above;
-        if need < ties.len() {
-            ties.select_nth_unstable(need);
-        }
-        chosen.extend(ties[..need].iter().map(|&(_, k)| k));
-        chosen.sort_unstable();
-        chosen
-            .into_iter()
-            .map(|k| {
-                let k_ = k as usize;
-                (k, self.zbuf[k_].point != NONE && self.priority[k_] >= 0.9)
-            })
-            .collect()
+            )
     }
 
     /// Shades one sample per chosen pixel, jittered to the pixel's next stratum, on the
@@ -1000,39 +1182,99 @@ impl RenderCache {
     }
 }
 
-/// The weighted mean colour of the points shown in the (2r+1)^2 window around `at`, clipped
-/// to the image, whose depth is within the tolerance of the nearest point there; `weight`
-/// takes the Manhattan distance. `None` when the window holds no point.
-fn window_mean(
-    zbuf: &[Shown],
+/// Which pixels of the z-buffer show a point, as bits: row y's pixel x is bit `x % 64` of
+/// word `y * words + x / 64`.
+struct Occupancy {
+    words: Vec<u64>,
+    per_row: usize,
     w: usize,
     h: usize,
-    (x, y): (usize, usize),
-    r: usize,
-    weight: impl Fn(usize) -> f32,
-) -> Option<Rgb> {
-    let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-    let rows = || {
-        (y.saturating_sub(r)..(y + r + 1).min(h)).map(|yy| (yy, &zbuf[yy * w + x0..yy * w + x1]))
-    };
-    let near = rows()
-        .flat_map(|(_, row)| row.iter())
-        .fold(f32::INFINITY, |a, p| a.min(p.z));
-    if !near.is_finite() {
-        return None;
-    }
-    let limit = near * (1.0 + DEPTH_TOLERANCE);
-    let (mut sum, mut wsum) = (Rgb::ZERO, 0.0f32);
-    for (yy, row) in rows() {
-        for (i, p) in row.iter().enumerate() {
-            if p.z <= limit {
-                let wt = weight((x0 + i).abs_diff(x) + yy.abs_diff(y));
-                sum += p.color * wt;
-                wsum += wt;
-            }
+}
+
+impl Occupancy {
+    /// The bits of `zbuf` (`w x h`), in parallel over rows, reusing `words`' allocation.
+    fn build(depth: &[f32], w: usize, h: usize, mut words: Vec<u64>) -> Self {
+        let per_row = w.div_ceil(64);
+        words.clear();
+        words.resize(per_row * h, 0);
+        words
+            .par_chunks_mut(per_row)
+            .zip(depth.par_chunks(w))
+            .for_each(|(out, row)| {
+                for (word, px) in out.iter_mut().zip(row.chunks(64)) {
+                    *word = px
+                        .iter()
+                        .enumerate()
+                        .fold(0, |m, (i, z)| m | (z.is_finite() as u64) << i);
+                }
+            });
+        Occupancy {
+            words,
+            per_row,
+            w,
+            h,
         }
     }
-    (wsum > 0.0).then(|| sum / wsum)
+
+    fn into_words(self) -> Vec<u64> {
+        self.words
+    }
+
+    /// The bits of pixels `x0 .. x0 + len` of row `y` (`len` <= 64 - 1), bit 0 for `x0`.
+    #[inline]
+    fn span(&self, y: usize, x0: usize, len: usize) -> u64 {
+        let row = &self.words[y * self.per_row..(y + 1) * self.per_row];
+        let (i, off) = (x0 / 64, x0 % 64);
+        let mut bits = row[i] >> off;
+        if off + len > 64 && i + 1 < row.len() {
+            bits |= row[i + 1] << (64 - off);
+        }
+        bits & ((1u64 << len) - 1)
+    }
+
+    /// The weighted mean colour of the points shown in the (2r+1)^2 window around `at`,
+    /// clipped to the image, whose depth is within the tolerance of the nearest point there;
+    /// `weight` takes the Manhattan distance. `None` when the window holds no point. The
+    /// sum runs in row order, then column order.
+    #[inline]
+    fn window_mean(
+        &self,
+        depth: &[f32],
+        zbuf: &[Shown],
+        (x, y): (usize, usize),
+        r: usize,
+        weight: impl Fn(usize) -> f32,
+    ) -> Option<Rgb> {
+        let (w, h) = (self.w, self.h);
+        let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+        let rows = y.saturating_sub(r)..(y + r + 1).min(h);
+        let mut near = f32::INFINITY;
+        for yy in rows.clone() {
+            let mut bits = self.span(yy, x0, x1 - x0);
+            while bits != 0 {
+                near = near.min(depth[yy * w + x0 + bits.trailing_zeros() as usize]);
+                bits &= bits - 1;
+            }
+        }
+        if !near.is_finite() {
+            return None;
+        }
+        let limit = near * (1.0 + DEPTH_TOLERANCE);
+        let (mut sum, mut wsum) = (Rgb::ZERO, 0.0f32);
+        for yy in rows {
+            let mut bits = self.span(yy, x0, x1 - x0);
+            while bits != 0 {
+                let xx = x0 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if depth[yy * w + xx] <= limit {
+                    let wt = weight(xx.abs_diff(x) + yy.abs_diff(y));
+                    sum += zbuf[yy * w + xx].color * wt;
+                    wsum += wt;
+                }
+            }
+        }
+        (wsum > 0.0).then(|| sum / wsum)
+    }
 }
 
 fn hash(mut x: u64) -> u64 {
@@ -1041,4 +1283,72 @@ fn hash(mut x: u64) -> u64 {
     x ^= x >> 33;
     x = x.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
     x ^ (x >> 33)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Camera;
+
+    #[test]
+    fn floor_small_rounds_down_over_the_image_range() {
+        let mut rng = Rng::new(7, 0);
+        for _ in 0..100_000 {
+            let v = rng.next_f32() * 4096.0;
+            let f = floor_small(v);
+            if v.fract() == 0.0 {
+                assert!(f == v as u32 || f + 1 == v as u32, "{v} -> {f}");
+            } else {
+                assert_eq!(f, v as u32, "{v}");
+            }
+        }
+        assert_eq!(floor_small(0.0), 0);
+        assert_eq!(floor_small(0.25), 0);
+        assert_eq!(floor_small(639.999), 639);
+    }
+
+    /// The branch-free projection lands every point on the pixel of the camera's own
+    /// projection, and nothing behind the eye, off the image or NaN lands anywhere.
+    #[test]
+    fn the_projector_agrees_with_the_camera() {
+        let cam = Camera {
+            eye: Vec3::new(0.5, 1.0, -3.0),
+            target: Vec3::new(0.2, 0.8, 1.0),
+            up: Vec3::Y,
+            vfov: 50.0,
+            width: 64,
+            height: 48,
+            exposure: 1.0,
+        };
+        let rig = CameraRig::new(&cam, 64, 48);
+        let proj = Projector::new(&rig);
+        let mut rng = Rng::new(3, 1);
+        let mut landed = 0;
+        for _ in 0..20_000 {
+            let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 8.0
+                - Vec3::new(4.0, 4.0, 4.0);
+            let (k, z) = proj.project(p.x, p.y, p.z);
+            let want = rig.project(p).and_then(|(s, z)| {
+                let inside = s.x >= 0.0 && s.y >= 0.0 && s.x < 64.0 && s.y < 48.0;
+                inside.then_some((s.y as u32 * 64 + s.x as u32, z))
+            });
+            match want {
+                Some((kk, zz)) => {
+                    assert_eq!(k, kk, "{p}");
+                    assert!((z - zz).abs() <= 1e-5 * zz.abs().max(1.0));
+                    landed += 1;
+                }
+                None => assert_eq!(k, NONE, "{p}"),
+            }
+        }
+        assert!(landed > 1000, "{landed}");
+        for p in [
+            Vec3::NAN,
+            Vec3::INFINITY,
+            cam.eye,
+            cam.eye - (cam.target - cam.eye),
+        ] {
+            assert_eq!(proj.project(p.x, p.y, p.z).0, NONE, "{p}");
+        }
+    }
 }
