@@ -2,9 +2,9 @@
 //! a cloud of shaded points reprojected every frame, so that the display runs at its own
 //! rate while new samples trickle in.
 //!
-//! A frame: recolour diffuse points from a new snapshot (a lookup, no ray) and mark
-//! view-dependent ones stale; age every point and evict the oldest; project the points into
-//! a z-buffer; drop points much farther than their 3x3 neighbourhood (seen through a gap);
+//! A frame: bring an eighth of the points up to the latest snapshot (diffuse ones by a
+//! lookup, no ray; view-dependent ones are marked stale); evict the points that reached
+//! the maximum age; project the points into a z-buffer; drop points much farther than their 3x3 neighbourhood (seen through a gap);
 //! build the priority image (empty pixels, old points, view-dependent points under motion,
 //! and pixels that open up under the camera extrapolated one frame ahead); shade the frame's
 //! sample budget at the highest-priority pixels (jittered inside the pixel) and insert the
@@ -13,8 +13,9 @@
 //! and the 7x7 prefilter where none has.
 //!
 //! Invariants: the cache holds at most `capacity` points; a point's colour is either a lookup
-//! of the snapshot it was last recoloured from (diffuse) or a traced sample (view
-//! dependent); a z-buffer entry's copy of its point's colour and age is that point's as of
+//! of the snapshot its stamp names (diffuse) or a traced sample (view dependent), and a
+//! snapshot reaches every point within [`RECOLOUR_FRAMES`] frames (twice that after an
+//! eviction moved it); a z-buffer entry's copy of its point's colour and age is that point's as of
 //! this frame; nothing here knows of the solver beyond the [`Snapshot`]. Given the same
 //! frames, cameras, snapshots and seed, the images are identical whatever the pool's size
 //! (the budget is chosen by histograms and a hash, samples use per-pixel streams, and the
@@ -68,7 +69,7 @@ pub struct FrameStats {
     pub traced: usize,
     /// Fraction of pixels showing a point younger than [`FRESH_AGE`] frames.
     pub fresh: f64,
-    /// Diffuse points recoloured from a new snapshot.
+    /// Diffuse points recoloured from a newer snapshot.
     pub recoloured: usize,
     /// Epoch of the snapshot the frame used.
     pub epoch: u64,
@@ -134,8 +135,10 @@ pub struct RenderCache {
     hit: Vec<FirstHit>,
     /// Per point: the pixel it fell on in this frame's projection ([`NONE`]: off screen).
     pix: Vec<u32>,
-    /// Epoch of the snapshot the diffuse points were last recoloured from.
+    /// Epoch of the latest snapshot.
     epoch: u64,
+    /// Frames in a row whose recolouring found no stale point since that snapshot came.
+    clean_turns: usize,
     /// Per pixel: the depth of the point shown, after projection and culling (infinite
     /// where none is), apart from the rest of the entry: the depth cull, the predicted
     /// holes and the hole filling's occupancy read only depths.
@@ -202,6 +205,8 @@ struct Look {
     color: Rgb,
     /// The clock tick of its birth ([`RenderCache::now`]); recolouring may move it back.
     born: u32,
+    /// The low bits of the epoch of the snapshot its colour is from (looked up or traced).
+    stamp: u16,
     /// The colour depends on the view.
     vd: bool,
 }
@@ -326,6 +331,11 @@ fn floor_small(v: f32) -> u32 {
         .wrapping_sub(0x4b40_0000)
 }
 
+/// A new snapshot reaches every point within this many frames ([`RenderCache::recolour`]).
+const RECOLOUR_FRAMES: usize = 8;
+/// Points recoloured together (neighbours on the image, mostly).
+const RUN: usize = 8;
+
 /// Points projected per block: the projection fills a block's pixels and depths in vector
 /// registers, then scatters them.
 const BLOCK: usize = 256;
@@ -349,6 +359,7 @@ impl RenderCache {
             hit: Vec::with_capacity(capacity),
             pix: Vec::with_capacity(capacity),
             epoch: 0,
+            clean_turns: 0,
             depth: vec![f32::INFINITY; n],
             zbuf: vec![Shown::EMPTY; n],
             image: vec![Rgb::ZERO; n],
@@ -426,8 +437,15 @@ impl RenderCache {
         }
         self.last_view = Some(*rig);
         if snapshot.epoch() != self.epoch {
-            st.recoloured = self.recolour(snapshot);
             self.epoch = snapshot.epoch();
+            self.clean_turns = 0;
+        }
+        // Two full turns without a stale point since the snapshot came: all are current
+        // (new points are stamped with it), so the sweep stops until the next snapshot.
+        if self.clean_turns < 2 * RECOLOUR_FRAMES {
+            let stale;
+            (st.recoloured, stale) = self.recolour(snapshot);
+            self.clean_turns = if stale { 0 } else { self.clean_turns + 1 };
         }
         self.evict();
         st.projected = self.project(rig);
@@ -514,18 +532,34 @@ impl RenderCache {
         }
     }
 
-    /// Diffuse points take their colour from `snap` (a lookup per point, in parallel over
-    /// chunks of points: on a new snapshot this was the slowest pass of a frame);
-    /// view-dependent ones are aged to be sampled again soon. Returns the points recoloured.
-    fn recolour(&mut self, snap: &Snapshot) -> usize {
+    /// One frame's share of bringing the points up to `snap`: the points in every
+    /// [`RECOLOUR_FRAMES`]th run of [`RUN`] points, from a phase that turns each frame, whose
+    /// colour is from an older snapshot. Diffuse ones take their colour from `snap` (a
+    /// lookup); view-dependent ones are aged to be sampled again soon. So a new snapshot
+    /// shows in full after [`RECOLOUR_FRAMES`] frames, sprinkled over the image in runs of
+    /// a few pixels; while the solver publishes a snapshot a frame, recolouring all points
+    /// every frame cost a single-threaded display 10-15 ms of each frame at 640x480. (After
+    /// an eviction moved points, some wait one more turn.) Returns the points recoloured and
+    /// whether any point was stale.
+    fn recolour(&mut self, snap: &Snapshot) -> (usize, bool) {
         let stale = self.now() - MAX_AGE / 2;
-        let (n, moved) = self
+        let stamp = snap.epoch() as u16;
+        let phase = (self.frame % RECOLOUR_FRAMES as u64) as usize * RUN;
+        let turn = RUN * RECOLOUR_FRAMES;
+        let (n, touched, moved) = self
             .hit
-            .par_chunks(CHUNK)
-            .zip(self.look.par_chunks_mut(CHUNK))
+            .par_chunks(turn)
+            .zip(self.look.par_chunks_mut(turn))
+            .with_min_len(CHUNK / turn)
             .map(|(hit, look)| {
-                let (mut n, mut moved) = (0, Vec::new());
-                for (hit, l) in hit.iter().zip(look) {
+                let (mut n, mut touched, mut moved) = (0, 0, Vec::new());
+                let run = phase.min(look.len())..(phase + RUN).min(look.len());
+                for (hit, l) in hit[run.clone()].iter().zip(&mut look[run]) {
+                    if l.stamp == stamp {
+                        continue;
+                    }
+                    l.stamp = stamp;
+                    touched += 1;
                     if l.vd {
                         // Its colour came from rays through the old solution.
                         if l.born > stale {
@@ -537,20 +571,20 @@ impl RenderCache {
                         n += 1;
                     }
                 }
-                (n, moved)
+                (n, touched, moved)
             })
             .reduce(
-                || (0, Vec::new()),
+                || (0, 0, Vec::new()),
                 |mut a, b| {
-                    a.1.extend(b.1);
-                    (a.0 + b.0, a.1)
+                    a.2.extend(b.2);
+                    (a.0 + b.0, a.1 + b.1, a.2)
                 },
             );
         for &b in &moved {
             self.born_count[(b % MAX_AGE) as usize] -= 1;
         }
         self.born_count[(stale % MAX_AGE) as usize] += moved.len();
-        n
+        (n, touched > 0)
     }
 
     /// Drops the points reaching [`MAX_AGE`]: those born on the tick whose slot the clock
@@ -777,6 +811,7 @@ impl RenderCache {
             let look = Look {
                 color: f.color,
                 born: now,
+                stamp: self.epoch as u16,
                 vd: h.view_dependent,
             };
             if slot < self.len() {

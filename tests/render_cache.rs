@@ -275,3 +275,46 @@ fn a_moving_camera_tracks_direct_renders() {
         "relMSE mean {mean:.4}, p95 {p95:.4}; RMSE mean {rmse:.4}"
     );
 }
+
+/// A new snapshot reaches the points a share at a time: with no new samples (budget 0) and
+/// a still camera, the image has changed but not yet settled a few frames after the switch,
+/// and has settled (every point recoloured) after eight.
+#[test]
+fn a_new_snapshot_reaches_every_point_within_eight_frames() {
+    let scene = bundled("cornell");
+    let accel = Accel::build(&scene);
+    let mut solver = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+    solver.step();
+    let first = solver.snapshot();
+    solver.solve(|_| {});
+    let last = solver.snapshot();
+    assert_ne!(first.epoch(), last.epoch());
+    let (w, h) = (64, 64);
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let mut cache = RenderCache::new(w, h, 5);
+    let shader = Shader::new(&scene, &accel, &first, FullParams::default());
+    for _ in 0..60 {
+        cache.frame(&rig, &rig, &first, &shader, (w * h / 8) as usize, false);
+    }
+    let before = cache.image().to_vec();
+    let shader = Shader::new(&scene, &accel, &last, FullParams::default());
+    let mut images = Vec::new();
+    for _ in 0..24 {
+        let st = cache.frame(&rig, &rig, &last, &shader, 0, false);
+        assert_eq!(st.traced, 0);
+        images.push(cache.image().to_vec());
+    }
+    let changed = |a: &[radcast::Rgb], b: &[radcast::Rgb]| {
+        a.iter()
+            .zip(b)
+            .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-6)
+            .count()
+    };
+    let n = (w * h) as usize;
+    // The final solution is brighter nearly everywhere (interreflections).
+    assert!(changed(&before, &images[23]) > n / 2);
+    // Half way through the turn, part of the image is still the old one.
+    assert!(changed(&images[3], &images[23]) > n / 10);
+    // After the turn of eight frames, nothing changes any more.
+    assert_eq!(changed(&images[7], &images[23]), 0);
+}
