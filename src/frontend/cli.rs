@@ -165,16 +165,29 @@ pub enum Command {
     },
 }
 
+/// The scheduling priority of the solver's threads in `stream` and `view`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolverPriority {
+    /// The lowest (nice 19): the solver takes what the display leaves.
+    Low,
+    /// The display's.
+    Normal,
+}
+
 /// The render cache's display settings, shared by `stream` and `view`.
 #[derive(Args, Debug, Clone)]
 pub struct DisplayArgs {
     /// Samples shaded per frame, as a fraction of the pixels.
     #[arg(long, default_value_t = 0.05)]
     pub budget: f32,
-    /// Threads of the display's pool while the solver runs (the solver uses --threads);
-    /// once it has converged the display uses every core.
-    #[arg(long, default_value_t = 1)]
-    pub display_threads: usize,
+    /// Threads of the display's pool (default: all cores; the solver uses --threads).
+    #[arg(long)]
+    pub display_threads: Option<usize>,
+    /// Scheduling priority of the solver's threads: `low` gives the display the cores it
+    /// needs and the solver the rest; `normal` shares them (then --display-threads 1
+    /// leaves the solver a core of its own).
+    #[arg(long, value_enum, default_value_t = SolverPriority::Low)]
+    pub solver_priority: SolverPriority,
     /// Image width (default: the scene camera's).
     #[arg(long)]
     pub width: Option<u32>,

@@ -141,14 +141,17 @@ fn display_options(
     if positive("--budget", a.budget)? > 1.0 {
         bail!("--budget must be in (0, 1] (got {})", a.budget);
     }
-    if a.display_threads == 0 {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let display_threads = a.display_threads.unwrap_or(cores);
+    if display_threads == 0 {
         bail!("--display-threads must be at least 1");
     }
     Ok(super::display::DisplayOptions {
         size: image_size(scene, a.width, a.height)?,
         budget: a.budget,
         deterministic,
-        display_threads: a.display_threads,
+        display_threads,
+        background_solver: a.solver_priority == super::cli::SolverPriority::Low,
         seed: a.seed,
     })
 }

@@ -4,13 +4,18 @@
 //! Two threads and two pools: the solver thread iterates and publishes snapshots into a
 //! [`SnapshotSlot`] (latest wins; neither side waits for the other), using the global rayon
 //! pool (`--threads`); the display thread runs the render cache frame by frame on a pool of
-//! its own (`--display-threads`), so that on a 2-core machine one core keeps the display's
-//! rate while the other solves. Once the solver has converged its cores are idle, and the
-//! display moves to a pool of all of them (at 640x480, 26 ms a frame on two threads
-//! against 39 on one); the frames do not depend on the pool's size. With `deterministic`
-//! the solver instead takes one step per frame on the display thread, so that fixed seeds
-//! and budgets give the same frames every time. The display sees the solver only through
-//! the snapshots.
+//! its own (`--display-threads`, all cores by default). The solver's threads run at the
+//! lowest scheduling priority (`background_solver`): the display takes the cores it needs
+//! when it needs them and the solver takes the rest, so a frame never waits for the solver.
+//! On this 2-core machine the display's passes run in parallel on both cores, and the
+//! solver gets the sequential parts, the presentation and the pauses between frames: in
+//! the window on the Soda Shoppe at 640x480, 33 ms a frame against 55 with one core each,
+//! for the same solver iterations per second. With `background_solver` off and one display
+//! thread, each side has a core; once the solver has converged the display moves to a pool
+//! of all cores. The frames do not depend on the pool's size. With `deterministic` the
+//! solver instead takes one step per frame on the display thread, so that fixed seeds and
+//! budgets give the same frames every time. The display sees the solver only through the
+//! snapshots.
 
 use crate::accel::Accel;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
@@ -35,8 +40,11 @@ pub struct DisplayOptions {
     pub budget: f32,
     /// Solver in lockstep on the display thread (reproducible frames).
     pub deterministic: bool,
-    /// Threads of the display's pool while the solver runs (after, all cores).
+    /// Threads of the display's pool while the solver runs (after, at least all cores).
     pub display_threads: usize,
+    /// Run the solver's threads at the lowest scheduling priority, so that the display
+    /// takes the cores it needs and the solver the rest.
+    pub background_solver: bool,
     /// Seed of the render cache.
     pub seed: u64,
 }
@@ -104,14 +112,25 @@ pub fn run<R>(
             Some(solver)
         } else {
             let (slot, stop, done) = (&slot, &stop, &solver_done);
-            sc.spawn(move || loop {
-                let finished = solver.step();
-                slot.publish(Arc::new(solver.snapshot()));
-                if finished {
-                    done.store(true, Ordering::Relaxed);
+            if opts.background_solver {
+                // The solver's parallel work runs on the global pool: every one of its
+                // threads, and the solver thread below, gives way to the display.
+                rayon::broadcast(|_| lower_priority());
+            }
+            let background = opts.background_solver;
+            sc.spawn(move || {
+                if background {
+                    lower_priority();
                 }
-                if finished || stop.load(Ordering::Relaxed) {
-                    break;
+                loop {
+                    let finished = solver.step();
+                    slot.publish(Arc::new(solver.snapshot()));
+                    if finished {
+                        done.store(true, Ordering::Relaxed);
+                    }
+                    if finished || stop.load(Ordering::Relaxed) {
+                        break;
+                    }
                 }
             });
             None
@@ -205,6 +224,15 @@ impl Display<'_> {
     /// The records so far.
     pub fn records(&self) -> &[FrameRecord] {
         &self.records
+    }
+}
+
+/// Puts the calling thread at the lowest scheduling priority (nice 19 on Linux). Failing
+/// costs only the display's rate, so it is reported, not fatal.
+fn lower_priority() {
+    use thread_priority::{set_current_thread_priority, ThreadPriority};
+    if let Err(e) = set_current_thread_priority(ThreadPriority::Min) {
+        eprintln!("radcast: the solver runs at normal priority ({e:?})");
     }
 }
 
