@@ -180,14 +180,16 @@ pub struct DisplayArgs {
     /// Samples shaded per frame, as a fraction of the pixels.
     #[arg(long, default_value_t = 0.05)]
     pub budget: f32,
-    /// Threads of the display's pool (default: all cores; the solver uses --threads).
+    /// Threads of the display's pool while the solver runs (the solver uses --threads;
+    /// once it has converged the display uses every core). Default: every core when the
+    /// solver's priority is low, else 1.
     #[arg(long)]
     pub display_threads: Option<usize>,
     /// Scheduling priority of the solver's threads: `low` gives the display the cores it
-    /// needs and the solver the rest; `normal` shares them (then --display-threads 1
-    /// leaves the solver a core of its own).
-    #[arg(long, value_enum, default_value_t = SolverPriority::Low)]
-    pub solver_priority: SolverPriority,
+    /// needs and the solver the rest (the default of `view`); `normal` shares them (the
+    /// default of `stream`, with one display thread: a core each).
+    #[arg(long, value_enum)]
+    pub solver_priority: Option<SolverPriority>,
     /// Image width (default: the scene camera's).
     #[arg(long)]
     pub width: Option<u32>,

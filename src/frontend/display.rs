@@ -4,18 +4,18 @@
 //! Two threads and two pools: the solver thread iterates and publishes snapshots into a
 //! [`SnapshotSlot`] (latest wins; neither side waits for the other), using the global rayon
 //! pool (`--threads`); the display thread runs the render cache frame by frame on a pool of
-//! its own (`--display-threads`, all cores by default). The solver's threads run at the
-//! lowest scheduling priority (`background_solver`): the display takes the cores it needs
-//! when it needs them and the solver takes the rest, so a frame never waits for the solver.
-//! On this 2-core machine the display's passes run in parallel on both cores, and the
-//! solver gets the sequential parts, the presentation and the pauses between frames: in
-//! the window on the Soda Shoppe at 640x480, 33 ms a frame against 55 with one core each,
-//! for the same solver iterations per second. With `background_solver` off and one display
-//! thread, each side has a core; once the solver has converged the display moves to a pool
-//! of all cores. The frames do not depend on the pool's size. With `deterministic` the
-//! solver instead takes one step per frame on the display thread, so that fixed seeds and
-//! budgets give the same frames every time. The display sees the solver only through the
-//! snapshots.
+//! its own (`--display-threads`). With `background_solver` (the window's default) the
+//! solver's threads run at the lowest scheduling priority and the display's pool has every
+//! core: the display takes the cores it needs when it needs them and the solver the rest,
+//! so a frame never waits for the solver. On this 2-core machine the display's passes run
+//! on both cores and the solver gets the sequential parts, the presentation and the pauses
+//! between frames: in the window on the Soda Shoppe at 640x480, 33 ms a frame against 55
+//! with a core each, for the same solver iterations per second. Without it (`stream`'s
+//! default, one display thread) each side has a core, and the solution advances as much
+//! per frame as it can; once the solver has converged the display moves to a pool of all
+//! cores. The frames do not depend on the pool's size. With `deterministic` the solver
+//! instead takes one step per frame on the display thread, so that fixed seeds and budgets
+//! give the same frames every time. The display sees the solver only through the snapshots.
 
 use crate::accel::Accel;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
