@@ -440,23 +440,33 @@ fn stream_writes_identical_frames_when_deterministic() {
     assert_eq!(a.len(), 6);
     assert!(a == b, "deterministic streams differ");
 
-    // Raw frames on stdout: width * height * 3 bytes each.
-    let o = radcast(&[
-        "stream",
-        "scenes/cornell.toml",
-        "--quality",
-        "draft",
-        "--frames",
-        "3",
-        "--width",
-        "16",
-        "--height",
-        "8",
-        "--out",
-        "-",
-    ]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    assert_eq!(o.stdout.len(), 3 * 16 * 8 * 3);
+    // Raw frames on stdout: width * height * 3 bytes each; the same with the solver in the
+    // background (its threads' priority lowered, which needs no privilege).
+    for split in [
+        &[][..],
+        &["--solver-priority", "low", "--display-threads", "2"],
+    ] {
+        let mut args = vec![
+            "stream",
+            "scenes/cornell.toml",
+            "--quality",
+            "draft",
+            "--frames",
+            "3",
+            "--width",
+            "16",
+            "--height",
+            "8",
+            "--out",
+            "-",
+        ];
+        args.extend(split);
+        let o = radcast(&args);
+        let e = text(&o.stderr);
+        assert!(o.status.success(), "{e}");
+        assert!(!e.contains("normal priority"), "{e}");
+        assert_eq!(o.stdout.len(), 3 * 16 * 8 * 3);
+    }
 
     // YUV4MPEG2: a header, then per frame "FRAME\n" and three full planes (4:4:4); the
     // stats file has one row per frame.

@@ -318,3 +318,35 @@ fn a_new_snapshot_reaches_every_point_within_eight_frames() {
     // After the turn of eight frames, nothing changes any more.
     assert_eq!(changed(&images[7], &images[23]), 0);
 }
+
+/// Points that nothing replaces leave at the maximum age: with a budget far below the
+/// pixel count, the cache fills, then its first points expire together, and the counts of
+/// births that eviction and placement keep stay consistent (the debug build checks every
+/// decrement).
+#[test]
+fn points_expire_at_the_maximum_age() {
+    use radcast::rendercache::MAX_AGE;
+    let scene = bundled("cornell");
+    let (snap, accel) = prepared(&scene);
+    let (w, h) = (32, 32);
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let mut cache = RenderCache::new(w, h, 11);
+    let mut counts = Vec::new();
+    for _ in 0..MAX_AGE + 60 {
+        counts.push(cache.frame(&rig, &rig, &snap, &shader, 2, false).points);
+    }
+    let m = MAX_AGE as usize;
+    // Measured: 2 points a frame but for samples that saw the background, 437 at frame
+    // 230, then 451-457 from frame 240 on (without eviction it goes on growing).
+    assert!(counts[m - 1] > counts[m / 2] + 150, "{counts:?}");
+    // Never more points than two a frame of the last MAX_AGE frames...
+    assert!(counts.iter().all(|&n| n <= 2 * m), "{counts:?}");
+    // ... and, once the first expire, as many leave as come.
+    let settled = counts[m];
+    assert!(
+        counts[m..].iter().all(|&n| n.abs_diff(settled) <= 10),
+        "{:?}",
+        &counts[m..]
+    );
+}
