@@ -271,6 +271,8 @@ struct Projector {
 
 impl Projector {
     fn new(rig: &CameraRig) -> Self {
+        // [`floor_small`] holds to 2^22; the scene loader caps sides at 16,384.
+        debug_assert!(rig.width < 1 << 22 && rig.height < 1 << 22);
         let size = Vec2::new(rig.width as f32, rig.height as f32);
         let half = 0.5 * size;
         let aspect = size.x / size.y;
