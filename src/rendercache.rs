@@ -1081,12 +1081,12 @@ impl RenderCache {
                     *level = level_of(pr);
                     hist[(j % 4) * PRIORITY_LEVELS + *level as usize] += 1;
                 }
-                let (a, b) = hist.split_at(2 * PRIORITY_LEVELS);
-                let (a, a2) = a.split_at(PRIORITY_LEVELS);
-                let (b, b2) = b.split_at(PRIORITY_LEVELS);
-                (0..PRIORITY_LEVELS)
-                    .map(|l| a[l] + a2[l] + b[l] + b2[l])
-                    .collect::<Vec<usize>>()
+                let (first, rest) = hist.split_at_mut(PRIORITY_LEVELS);
+                for other in rest.chunks(PRIORITY_LEVELS) {
+                    first.iter_mut().zip(other).for_each(|(a, b)| *a += b);
+                }
+                hist.truncate(PRIORITY_LEVELS);
+                hist
             })
             .reduce_with(|mut a, b| {
                 a.iter_mut().zip(b).for_each(|(a, b)| *a += b);

@@ -76,7 +76,8 @@ pub struct Display<'a> {
     solved: bool,
     /// The display's pool while the solver runs, and once it has converged.
     pool: rayon::ThreadPool,
-    idle_pool: rayon::ThreadPool,
+    /// `None` when the first has every core already.
+    idle_pool: Option<rayon::ThreadPool>,
     solver_done: &'a AtomicBool,
     cache: RenderCache,
     budget: usize,
@@ -102,7 +103,9 @@ pub fn run<R>(
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let pool = pool_of(opts.display_threads)?;
-    let idle_pool = pool_of(opts.display_threads.max(cores))?;
+    let idle_pool = (opts.display_threads < cores)
+        .then(|| pool_of(cores))
+        .transpose()?;
     let solver_done = AtomicBool::new(false);
     let slot = SnapshotSlot::new();
     let stop = AtomicBool::new(false);
@@ -182,10 +185,9 @@ impl Display<'_> {
         let shader = Shader::new(self.scene, self.accel, &snapshot, FullParams::default());
         let (cache, budget) = (&mut self.cache, self.budget);
         // In lockstep the solver shares this thread: its cores are never idle.
-        let pool = if self.lockstep.is_none() && self.solver_done.load(Ordering::Relaxed) {
-            &self.idle_pool
-        } else {
-            &self.pool
+        let pool = match &self.idle_pool {
+            Some(all) if self.lockstep.is_none() && self.solver_done.load(Ordering::Relaxed) => all,
+            _ => &self.pool,
         };
         let st = pool.install(|| cache.frame(rig, next, &snapshot, &shader, budget, moving));
         let frame = self.records.len() as u32;
