@@ -780,14 +780,7 @@ impl RenderCache {
                     }
                     (old, tied)
                 })
-                .reduce(
-                    || (Vec::new(), Vec::new()),
-                    |mut a, b| {
-                        a.0.extend(b.0);
-                        a.1.extend(b.1);
-                        a
-                    },
-                );
+                .reduce(|| (Vec::new(), Vec::new()), append_pair);
             tied.truncate(ties);
             let mut victims = old;
             victims.extend(tied);
@@ -1178,14 +1171,7 @@ impl RenderCache {
                 }
                 (above, ties)
             })
-            .reduce(
-                || (Vec::new(), Vec::new()),
-                |mut a, b| {
-                    a.0.extend(b.0);
-                    a.1.extend(b.1);
-                    a
-                },
-            )
+            .reduce(|| (Vec::new(), Vec::new()), append_pair)
     }
 
     /// Shades one sample per chosen pixel, jittered to the pixel's next stratum, on the
@@ -1312,6 +1298,14 @@ impl Occupancy {
         }
         (wsum > 0.0).then(|| sum / wsum)
     }
+}
+
+/// Two pairs of lists, the second's appended to the first's: how the parallel passes that
+/// collect pixels or points join their chunks' lists in chunk order.
+fn append_pair<A, B>(mut a: (Vec<A>, Vec<B>), b: (Vec<A>, Vec<B>)) -> (Vec<A>, Vec<B>) {
+    a.0.extend(b.0);
+    a.1.extend(b.1);
+    a
 }
 
 fn hash(mut x: u64) -> u64 {
