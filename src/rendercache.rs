@@ -80,7 +80,7 @@ pub struct FrameStats {
 /// Milliseconds per phase of a frame.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct Phases {
-    /// Recolouring, aging, eviction and projection.
+    /// Recolouring, eviction and projection.
     pub project: f64,
     /// The depth cull.
     pub cull: f64,
