@@ -147,9 +147,8 @@ pub struct RenderCache {
     /// the z-buffer in order, not the points at random).
     zbuf: Vec<Shown>,
     image: Vec<Rgb>,
-    /// Per pixel: its priority's level (of [`PRIORITY_LEVELS`]), and the pixels per level.
+    /// Per pixel: its priority's level (of [`PRIORITY_LEVELS`]).
     level: Vec<u16>,
-    histogram: Vec<usize>,
     /// Per pixel: samples taken there so far (picks the next stratum).
     visits: Vec<u32>,
     /// Per pixel: the frame of its last sample ([`NEVER`] if none).
@@ -366,7 +365,6 @@ impl RenderCache {
             zbuf: vec![Shown::EMPTY; n],
             image: vec![Rgb::ZERO; n],
             level: vec![0; n],
-            histogram: vec![0; PRIORITY_LEVELS],
             visits: vec![0; n],
             sampled_at: vec![NEVER; n],
             accum: vec![Accum::default(); n],
@@ -471,8 +469,8 @@ impl RenderCache {
         if moving {
             self.predict_coverage(rig, next);
         }
-        self.prioritise(moving);
-        let pixels = self.choose(budget);
+        let histogram = self.prioritise(moving);
+        let pixels = self.choose(budget, &histogram);
         st.requested = pixels.len();
         st.ms.priority = lap();
         let samples = self.shade(&pixels, rig, next, shader);
@@ -1036,9 +1034,9 @@ impl RenderCache {
         });
     }
 
-    /// The priority of every pixel, as a level of [`PRIORITY_LEVELS`], and the histogram of
-    /// the levels, in parallel over chunks of pixels.
-    fn prioritise(&mut self, moving: bool) {
+    /// The priority of every pixel, as a level of [`PRIORITY_LEVELS`], in parallel over
+    /// chunks of pixels; returns the pixels per level.
+    fn prioritise(&mut self, moving: bool) -> Vec<usize> {
         let frame = self.frame;
         let (zbuf, sampled_at, covered) = (&self.zbuf, &self.sampled_at, &self.covered);
         let hist = self
@@ -1085,25 +1083,25 @@ impl RenderCache {
                 a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
                 a
             });
-        self.histogram = hist.unwrap_or_else(|| vec![0; PRIORITY_LEVELS]);
+        let hist = hist.unwrap_or_else(|| vec![0; PRIORITY_LEVELS]);
         if self.stages {
             let top = (PRIORITY_LEVELS - 1) as f32;
             self.priority_image.clear();
             self.priority_image
                 .extend(self.level.iter().map(|&l| Rgb::splat(l as f32 / top)));
         }
+        hist
     }
 
     /// The `budget` highest-priority pixels, in pixel order, and whether each is sampled
     /// from the predicted camera (a hole that is about to open). Priorities are ranked by
     /// their levels' histogram; within the level where the budget ends, pixels are taken by
     /// a per-frame hash, so that equal priorities spread over the image.
-    fn choose(&self, budget: usize) -> Vec<(u32, bool)> {
+    fn choose(&self, budget: usize, hist: &[usize]) -> Vec<(u32, bool)> {
         let budget = budget.min(self.level.len());
         if budget == 0 {
             return Vec::new();
         }
-        let hist = &self.histogram;
         let (mut above, mut t) = (0, 0u16);
         for l in (0..PRIORITY_LEVELS).rev() {
             if above + hist[l] >= budget {

@@ -148,14 +148,13 @@ fn display_options(
     if positive("--budget", a.budget)? > 1.0 {
         bail!("--budget must be in (0, 1] (got {})", a.budget);
     }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let priority = a.solver_priority.unwrap_or(if interactive {
         SolverPriority::Low
     } else {
         SolverPriority::Normal
     });
     let display_threads = a.display_threads.unwrap_or(match priority {
-        SolverPriority::Low => cores,
+        SolverPriority::Low => super::display::cores(),
         SolverPriority::Normal => 1,
     });
     if display_threads == 0 {

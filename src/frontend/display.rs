@@ -85,6 +85,12 @@ pub struct Display<'a> {
     records: Vec<FrameRecord>,
 }
 
+/// The machine's cores: the display's pool once the solver has converged, and the default
+/// pool of a display whose solver runs in the background.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Builds the accelerator, starts the solver (on its own thread unless `deterministic`),
 /// and runs `body` on a [`Display`]; stops the solver when `body` returns.
 pub fn run<R>(
@@ -101,7 +107,7 @@ pub fn run<R>(
             .build()
             .context("building the display pool")
     };
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = cores();
     let pool = pool_of(opts.display_threads)?;
     let idle_pool = (opts.display_threads < cores)
         .then(|| pool_of(cores))
