@@ -531,3 +531,59 @@ fn stream_writes_identical_frames_when_deterministic() {
     let e = text(&o.stderr);
     assert!(e.contains("path.txt:2") && !e.contains("panicked"), "{e}");
 }
+
+/// `--frame-ms` fits the samples to a frame time: a target no frame can meet leaves the
+/// floor, a fifth of the budget, from the third frame on (the first two measure the
+/// passes and the samples); without a target, or with `--deterministic`, every frame
+/// shades the whole budget; a target that is not a positive number is an error.
+#[test]
+fn stream_fits_its_samples_to_a_frame_time() {
+    let requested = |extra: &[&str]| -> Vec<usize> {
+        let stats = tmp(&format!("paced-{}.csv", extra.len()));
+        let mut args = vec![
+            "stream",
+            "scenes/cornell.toml",
+            "--quality",
+            "draft",
+            "--frames",
+            "5",
+            "--width",
+            "40",
+            "--height",
+            "25",
+            "--budget",
+            "0.5",
+            "--stats",
+            stats.to_str().unwrap(),
+            "--out",
+            "-",
+        ];
+        args.extend(extra);
+        let o = radcast(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let rows = std::fs::read_to_string(&stats).unwrap();
+        let mut lines = rows.lines();
+        let col = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .position(|c| c == "requested")
+            .expect("a requested column");
+        lines
+            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+            .collect()
+    };
+    // 40 x 25 pixels, half of them a frame: 500 samples, the floor 100.
+    assert_eq!(requested(&[]), vec![500; 5]);
+    assert_eq!(requested(&["--frame-ms", "0.0001"])[2..], [100; 3]);
+    assert_eq!(
+        requested(&["--frame-ms", "0.0001", "--deterministic"]),
+        vec![500; 5]
+    );
+    for bad in ["--frame-ms=-1", "--frame-ms=nan", "--frame-ms=inf"] {
+        let o = radcast(&["stream", "scenes/cornell.toml", bad, "--out", "-"]);
+        let e = text(&o.stderr);
+        assert!(!o.status.success(), "{bad} should fail");
+        assert!(e.contains("--frame-ms") && !e.contains("panicked"), "{e}");
+    }
+}

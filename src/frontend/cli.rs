@@ -180,6 +180,12 @@ pub struct DisplayArgs {
     /// Samples shaded per frame, as a fraction of the pixels.
     #[arg(long, default_value_t = 0.05)]
     pub budget: f32,
+    /// Target display time per frame (ms): fewer samples are shaded when a frame would take
+    /// longer, down to a fifth of --budget; 0: always the whole budget. Default: 16 in
+    /// `view` (a frame within the 60 Hz refresh), 0 in `stream` (a recording wants every
+    /// frame's samples). Ignored with --deterministic (timings do not repeat).
+    #[arg(long)]
+    pub frame_ms: Option<f32>,
     /// Threads of the display's pool while the solver runs (the solver uses --threads;
     /// once it has converged the display uses every core). Default: every core when the
     /// solver's priority is low, else 1.

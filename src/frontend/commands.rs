@@ -148,6 +148,10 @@ fn display_options(
     if positive("--budget", a.budget)? > 1.0 {
         bail!("--budget must be in (0, 1] (got {})", a.budget);
     }
+    let frame_ms = match a.frame_ms.unwrap_or(if interactive { 16.0 } else { 0.0 }) {
+        0.0 => None,
+        t => Some(f64::from(positive("--frame-ms", t)?)),
+    };
     let priority = a.solver_priority.unwrap_or(if interactive {
         SolverPriority::Low
     } else {
@@ -163,6 +167,7 @@ fn display_options(
     Ok(super::display::DisplayOptions {
         size: image_size(scene, a.width, a.height)?,
         budget: a.budget,
+        frame_ms,
         deterministic,
         display_threads,
         background_solver: priority == SolverPriority::Low,

@@ -38,6 +38,10 @@ pub struct DisplayOptions {
     pub size: (u32, u32),
     /// Samples a frame, as a fraction of the pixels.
     pub budget: f32,
+    /// Target display time of a frame (ms): the sample count shrinks to fit it, down to
+    /// [`MIN_BUDGET_SHARE`] of the budget. `None`: every frame shades the whole budget (and
+    /// always with `deterministic`, as timings do not repeat).
+    pub frame_ms: Option<f64>,
     /// Solver in lockstep on the display thread (reproducible frames).
     pub deterministic: bool,
     /// Threads of the display's pool while the solver runs (after, at least all cores).
@@ -80,7 +84,7 @@ pub struct Display<'a> {
     idle_pool: Option<rayon::ThreadPool>,
     solver_done: &'a AtomicBool,
     cache: RenderCache,
-    budget: usize,
+    pacer: Pacer,
     prev: Option<CameraRig>,
     records: Vec<FrameRecord>,
 }
@@ -154,7 +158,10 @@ pub fn run<R>(
             idle_pool,
             solver_done: &solver_done,
             cache: RenderCache::new(w, h, opts.seed),
-            budget: ((w * h) as f32 * opts.budget).round().max(1.0) as usize,
+            pacer: Pacer::new(
+                ((w * h) as f32 * opts.budget).round().max(1.0) as usize,
+                opts.frame_ms.filter(|_| !opts.deterministic),
+            ),
             prev: None,
             records: Vec::new(),
         };
@@ -189,7 +196,7 @@ impl Display<'_> {
         let camera_changed = self.prev.is_some_and(|p| p != *rig);
         self.prev = Some(*rig);
         let shader = Shader::new(self.scene, self.accel, &snapshot, FullParams::default());
-        let (cache, budget) = (&mut self.cache, self.budget);
+        let (cache, budget) = (&mut self.cache, self.pacer.budget());
         // In lockstep the solver shares this thread: its cores are never idle.
         let pool = match &self.idle_pool {
             Some(all) if self.lockstep.is_none() && self.solver_done.load(Ordering::Relaxed) => all,
@@ -197,10 +204,12 @@ impl Display<'_> {
         };
         let st = pool.install(|| cache.frame(rig, next, &snapshot, &shader, budget, moving));
         let frame = self.records.len() as u32;
+        let display_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.pacer.update(display_ms, st.ms.shade, st.traced);
         self.records.push(FrameRecord {
             frame,
             time,
-            display_ms: t0.elapsed().as_secs_f64() * 1e3,
+            display_ms,
             camera_changed,
             cache: st,
         });
@@ -232,6 +241,65 @@ impl Display<'_> {
     /// The records so far.
     pub fn records(&self) -> &[FrameRecord] {
         &self.records
+    }
+}
+
+/// The least share of the budget a paced frame shades: the cache must keep filling (and a
+/// still view converging) when the passes alone exceed the target.
+pub const MIN_BUDGET_SHARE: f64 = 0.2;
+
+/// Fits each frame's sample count to a time target, as the Render Cache's asynchronous
+/// tracer delivers what fits between two frames: the count is the time left by the other
+/// passes over the cost of a sample, both running means of the frames before.
+#[derive(Clone, Debug)]
+pub struct Pacer {
+    max: usize,
+    target_ms: Option<f64>,
+    /// Running means (ms): the frame without its shading, and the shading per sample.
+    passes: Option<f64>,
+    per_sample: Option<f64>,
+}
+
+impl Pacer {
+    /// Weight of the newest frame in the running means: a few frames' memory, so that a
+    /// frame slowed by the machine moves the count a little, and a change of scene content
+    /// (caustics coming into view) within about five frames.
+    const NEWEST: f64 = 0.3;
+
+    /// A pacer shading at most `max` samples a frame, aiming at `target_ms` if given.
+    pub fn new(max: usize, target_ms: Option<f64>) -> Self {
+        Pacer {
+            max,
+            target_ms,
+            passes: None,
+            per_sample: None,
+        }
+    }
+
+    /// The samples for the next frame: the whole budget without a target, or until a frame
+    /// with samples has been measured.
+    pub fn budget(&self) -> usize {
+        let (Some(target), Some(passes), Some(cost)) =
+            (self.target_ms, self.passes, self.per_sample)
+        else {
+            return self.max;
+        };
+        let least = (self.max as f64 * MIN_BUDGET_SHARE).ceil();
+        let fits = (target - passes) / cost.max(1e-9);
+        fits.clamp(least, self.max as f64) as usize
+    }
+
+    /// Takes in a frame: its display time, the part spent shading, and the samples shaded.
+    pub fn update(&mut self, display_ms: f64, shade_ms: f64, traced: usize) {
+        if !(display_ms.is_finite() && shade_ms.is_finite()) {
+            return;
+        }
+        let mean =
+            |old: Option<f64>, new: f64| Some(old.map_or(new, |o| o + Self::NEWEST * (new - o)));
+        self.passes = mean(self.passes, (display_ms - shade_ms).max(0.0));
+        if traced > 0 {
+            self.per_sample = mean(self.per_sample, shade_ms / traced as f64);
+        }
     }
 }
 
@@ -359,4 +427,69 @@ pub fn check_stats_path(p: &Option<PathBuf>) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Feeds `pacer` frames whose passes take `passes` ms and whose samples `cost` ms each,
+    /// as the display would, and returns the budgets it chose.
+    fn run(pacer: &mut Pacer, passes: f64, cost: f64, frames: usize) -> Vec<usize> {
+        (0..frames)
+            .map(|_| {
+                let n = pacer.budget();
+                let shade = n as f64 * cost;
+                pacer.update(passes + shade, shade, n);
+                n
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_pacer_fits_the_samples_to_the_time_left() {
+        // 8 ms of passes and 1 us a sample leave 8,000 samples in a 16 ms frame.
+        let mut p = Pacer::new(15_000, Some(16.0));
+        let budgets = run(&mut p, 8.0, 0.001, 20);
+        assert_eq!(budgets[0], 15_000, "the first frame has nothing to go by");
+        let last = *budgets.last().unwrap();
+        assert!((7_990..=8_010).contains(&last), "{budgets:?}");
+        // Samples turning twice as dear (caustics in view): the count follows, halving
+        // within a few frames.
+        let budgets = run(&mut p, 8.0, 0.002, 20);
+        assert_eq!(budgets[0], last, "{budgets:?}");
+        assert!(budgets[5] < 4_600, "{budgets:?}");
+        let last = *budgets.last().unwrap();
+        assert!((3_990..=4_030).contains(&last), "{budgets:?}");
+    }
+
+    #[test]
+    fn the_pacer_keeps_between_its_floor_and_the_budget() {
+        // Passes alone over the target: the floor, a fifth of the budget.
+        let mut p = Pacer::new(15_000, Some(16.0));
+        let budgets = run(&mut p, 30.0, 0.001, 10);
+        assert_eq!(*budgets.last().unwrap(), 3_000);
+        // Cheap frames: never above the budget.
+        let mut p = Pacer::new(15_000, Some(16.0));
+        assert!(run(&mut p, 1.0, 1e-6, 10).iter().all(|&n| n == 15_000));
+        // No target: always the budget, whatever the frames cost.
+        let mut p = Pacer::new(15_000, None);
+        assert!(run(&mut p, 30.0, 0.01, 10).iter().all(|&n| n == 15_000));
+    }
+
+    #[test]
+    fn the_pacer_survives_frames_without_samples_or_with_broken_times() {
+        let mut p = Pacer::new(1_000, Some(16.0));
+        p.update(10.0, 0.0, 0);
+        // No sample measured yet: the whole budget.
+        assert_eq!(p.budget(), 1_000);
+        p.update(f64::NAN, 1.0, 10);
+        p.update(f64::INFINITY, 1.0, 10);
+        assert_eq!(p.budget(), 1_000);
+        p.update(12.0, 2.0, 1_000);
+        // 10 ms of passes, 2 us a sample: 3,000 fit, capped at the budget.
+        assert_eq!(p.budget(), 1_000);
+        p.update(16.5, 0.5, 1_000);
+        assert!(p.budget() >= 200 && p.budget() <= 1_000);
+    }
 }
