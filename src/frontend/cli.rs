@@ -181,9 +181,9 @@ pub struct DisplayArgs {
     #[arg(long, default_value_t = 0.05)]
     pub budget: f32,
     /// Target display time per frame (ms): fewer samples are shaded when a frame would take
-    /// longer, down to a fifth of --budget; 0: always the whole budget. Default: 16 in
-    /// `view` (a frame within the 60 Hz refresh), 0 in `stream` (a recording wants every
-    /// frame's samples). Ignored with --deterministic (timings do not repeat).
+    /// longer, down to a fifth of --budget (default: off, the whole budget every frame:
+    /// along a camera path a fifth of the budget made the error five times larger).
+    /// Ignored with --deterministic (timings do not repeat).
     #[arg(long)]
     pub frame_ms: Option<f32>,
     /// Threads of the display's pool while the solver runs (the solver uses --threads;

@@ -148,10 +148,10 @@ fn display_options(
     if positive("--budget", a.budget)? > 1.0 {
         bail!("--budget must be in (0, 1] (got {})", a.budget);
     }
-    let frame_ms = match a.frame_ms.unwrap_or(if interactive { 16.0 } else { 0.0 }) {
-        0.0 => None,
-        t => Some(f64::from(positive("--frame-ms", t)?)),
-    };
+    let frame_ms = a
+        .frame_ms
+        .map(|t| positive("--frame-ms", t).map(f64::from))
+        .transpose()?;
     let priority = a.solver_priority.unwrap_or(if interactive {
         SolverPriority::Low
     } else {
