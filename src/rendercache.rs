@@ -132,6 +132,15 @@ pub struct RenderCache {
     look: Vec<Look>,
     /// Points born on each clock tick, by tick modulo [`MAX_AGE`].
     born_count: [usize; MAX_AGE as usize],
+    /// The slots of the points born on each tick, by tick modulo [`MAX_AGE`], so that
+    /// [`RenderCache::place`] finds the oldest points without a pass over all of them. An
+    /// entry is stale once its point is reborn or moved back by recolouring (the point's
+    /// birth then differs from the tick); a tick's list is emptied as the clock reuses it,
+    /// the lists searched for victims drop their stale entries, and all are rebuilt when
+    /// eviction moves the points. At most a list entry per sample and per point moved back
+    /// in the last [`MAX_AGE`] frames (15 MB at 640x480 and a 5% budget); the scan of all
+    /// points they replace cost 25% of the insertion along the Cornell walk.
+    births: Vec<Vec<u32>>,
     hit: Vec<FirstHit>,
     /// Per point: the pixel it fell on in this frame's projection ([`NONE`]: off screen).
     pix: Vec<u32>,
@@ -357,6 +366,7 @@ impl RenderCache {
             zs: Vec::with_capacity(capacity),
             look: Vec::with_capacity(capacity),
             born_count: [0; MAX_AGE as usize],
+            births: vec![Vec::new(); MAX_AGE as usize],
             hit: Vec::with_capacity(capacity),
             pix: Vec::with_capacity(capacity),
             epoch: 0,
@@ -447,7 +457,17 @@ impl RenderCache {
             (st.recoloured, stale) = self.recolour(snapshot);
             self.clean_turns = if stale { 0 } else { self.clean_turns + 1 };
         }
-        self.evict();
+        if self.evict() {
+            for b in &mut self.births {
+                b.clear();
+            }
+            for (i, l) in self.look.iter().enumerate() {
+                self.births[(l.born % MAX_AGE) as usize].push(i as u32);
+            }
+        }
+        // This tick's list held the points born `MAX_AGE` ticks ago: all evicted or reborn.
+        let tick = self.now();
+        self.births[(tick % MAX_AGE) as usize].clear();
         st.projected = self.project(rig);
         st.points = self.len();
         if self.stages {
@@ -550,11 +570,13 @@ impl RenderCache {
             .hit
             .par_chunks(turn)
             .zip(self.look.par_chunks_mut(turn))
+            .enumerate()
             .with_min_len(CHUNK / turn)
-            .map(|(hit, look)| {
+            .map(|(c, (hit, look))| {
                 let (mut n, mut touched, mut moved) = (0, 0, Vec::new());
                 let run = phase.min(look.len())..(phase + RUN).min(look.len());
-                for (hit, l) in hit[run.clone()].iter().zip(&mut look[run]) {
+                let first = c * turn + run.start;
+                for (i, (hit, l)) in hit[run.clone()].iter().zip(&mut look[run]).enumerate() {
                     if l.stamp == stamp {
                         continue;
                     }
@@ -563,7 +585,7 @@ impl RenderCache {
                     if l.vd {
                         // Its colour came from rays through the old solution.
                         if l.born > stale {
-                            moved.push(l.born);
+                            moved.push((l.born, (first + i) as u32));
                             l.born = stale;
                         }
                     } else {
@@ -580,21 +602,23 @@ impl RenderCache {
                     (a.0 + b.0, a.1 + b.1, a.2)
                 },
             );
-        for &b in &moved {
+        let back = (stale % MAX_AGE) as usize;
+        for &(b, slot) in &moved {
             self.born_count[(b % MAX_AGE) as usize] -= 1;
+            self.births[back].push(slot);
         }
-        self.born_count[(stale % MAX_AGE) as usize] += moved.len();
+        self.born_count[back] += moved.len();
         (n, touched > 0)
     }
 
     /// Drops the points reaching [`MAX_AGE`]: those born on the tick whose slot the clock
     /// now reuses. Points keep their order. A frame where none expires (the counts say so)
-    /// costs nothing.
-    fn evict(&mut self) {
+    /// costs nothing. Returns whether points were dropped (and the others moved).
+    fn evict(&mut self) -> bool {
         let now = self.now();
         let slot = (now % MAX_AGE) as usize;
         if self.born_count[slot] == 0 {
-            return;
+            return false;
         }
         self.born_count[slot] = 0;
         let mut kept = 0;
@@ -618,6 +642,7 @@ impl RenderCache {
         self.look.truncate(kept);
         self.hit.truncate(kept);
         self.pix.truncate(kept);
+        true
     }
 
     /// Projects every point into the z-buffer (exact depth ties go to the lower index) and
@@ -760,29 +785,33 @@ impl RenderCache {
                 }
                 older += count[a];
             }
-            // The older points and those of age `t`, in index order, in parallel over
-            // chunks; then all the older ones and the first ties.
+            // The older points and those of age `t`, from the lists of their ticks (entries
+            // whose point was reborn or moved back since are stale, and a point reborn, then
+            // moved back to its first tick, is listed there twice); then all the older ones
+            // and the first ties in index order.
             let ties = over.saturating_sub(older);
+            let (mut old, mut tied) = (Vec::new(), Vec::new());
             let (look, taken) = (&self.look, &self.taken);
-            let (old, mut tied) = look
-                .par_chunks(CHUNK)
-                .zip(taken.par_chunks(CHUNK))
-                .enumerate()
-                .map(|(c, (look, taken))| {
-                    let (mut old, mut tied) = (Vec::new(), Vec::new());
-                    for (j, (l, &taken)) in look.iter().zip(taken).enumerate() {
-                        let a = now - l.born;
-                        if !taken && a >= t {
-                            if a > t { &mut old } else { &mut tied }.push(c * CHUNK + j);
-                        }
-                    }
-                    (old, tied)
-                })
-                .reduce(|| (Vec::new(), Vec::new()), append_pair);
+            for a in t..MAX_AGE {
+                let tick = now - a;
+                let list = &mut self.births[(tick % MAX_AGE) as usize];
+                // Stale entries go for good: a point never returns to a tick but by being
+                // moved back, which lists it again.
+                list.retain(|&i| look[i as usize].born == tick);
+                let out = if a > t { &mut old } else { &mut tied };
+                out.extend(list.iter().map(|&i| i as usize).filter(|&i| !taken[i]));
+            }
+            old.sort_unstable();
+            old.dedup();
+            tied.sort_unstable();
+            tied.dedup();
             tied.truncate(ties);
             let mut victims = old;
             victims.extend(tied);
             victims.sort_unstable();
+            // The lists agree with the birth counts: as many victims as were wanted, each once.
+            debug_assert_eq!(victims.len(), over);
+            debug_assert!(victims.windows(2).all(|p| p[0] < p[1]));
             for i in victims {
                 others.push(i);
                 let k = self.pix[i];
@@ -823,6 +852,7 @@ impl RenderCache {
                 self.pix.push(NONE);
             }
             self.born_count[(now % MAX_AGE) as usize] += 1;
+            self.births[(now % MAX_AGE) as usize].push(slot as u32);
             placed.push(slot);
         }
         placed
