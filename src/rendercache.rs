@@ -457,17 +457,7 @@ impl RenderCache {
             (st.recoloured, stale) = self.recolour(snapshot);
             self.clean_turns = if stale { 0 } else { self.clean_turns + 1 };
         }
-        if self.evict() {
-            for b in &mut self.births {
-                b.clear();
-            }
-            for (i, l) in self.look.iter().enumerate() {
-                self.births[(l.born % MAX_AGE) as usize].push(i as u32);
-            }
-        }
-        // This tick's list held the points born `MAX_AGE` ticks ago: all evicted or reborn.
-        let tick = self.now();
-        self.births[(tick % MAX_AGE) as usize].clear();
+        self.evict();
         st.projected = self.project(rig);
         st.points = self.len();
         if self.stages {
@@ -613,12 +603,15 @@ impl RenderCache {
 
     /// Drops the points reaching [`MAX_AGE`]: those born on the tick whose slot the clock
     /// now reuses. Points keep their order. A frame where none expires (the counts say so)
-    /// costs nothing. Returns whether points were dropped (and the others moved).
-    fn evict(&mut self) -> bool {
+    /// costs nothing but emptying the tick's list of births.
+    fn evict(&mut self) {
         let now = self.now();
         let slot = (now % MAX_AGE) as usize;
+        // The tick's list held the points born `MAX_AGE` ticks ago: they leave now, or
+        // were reborn since.
+        self.births[slot].clear();
         if self.born_count[slot] == 0 {
-            return false;
+            return;
         }
         self.born_count[slot] = 0;
         let mut kept = 0;
@@ -642,7 +635,13 @@ impl RenderCache {
         self.look.truncate(kept);
         self.hit.truncate(kept);
         self.pix.truncate(kept);
-        true
+        // The points moved: list them again.
+        for b in &mut self.births {
+            b.clear();
+        }
+        for (i, l) in self.look.iter().enumerate() {
+            self.births[(l.born % MAX_AGE) as usize].push(i as u32);
+        }
     }
 
     /// Projects every point into the z-buffer (exact depth ties go to the lower index) and
