@@ -787,7 +787,7 @@ impl RenderCache {
             // The older points and those of age `t`, from the lists of their ticks (entries
             // whose point was reborn or moved back since are stale, and a point reborn, then
             // moved back to its first tick, is listed there twice); then all the older ones
-            // and the first ties in index order.
+            // and as many ties as are still wanted.
             let ties = over.saturating_sub(older);
             let (mut old, mut tied) = (Vec::new(), Vec::new());
             let (look, taken) = (&self.look, &self.taken);
@@ -804,7 +804,14 @@ impl RenderCache {
             old.dedup();
             tied.sort_unstable();
             tied.dedup();
-            tied.truncate(ties);
+            // Which of the ties go is drawn by a per-frame hash: the slots of one frame's
+            // samples run in pixel order, so the first in index order would take the top of
+            // the image's points of that age first.
+            if ties < tied.len() {
+                let salt = self.frame.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                tied.select_nth_unstable_by_key(ties, |&i| hash(i as u64 ^ salt));
+                tied.truncate(ties);
+            }
             let mut victims = old;
             victims.extend(tied);
             victims.sort_unstable();
