@@ -767,7 +767,7 @@ impl RenderCache {
         let over = homeless.len() - free;
         if over > 0 {
             // Ages are below MAX_AGE: count them to find the age `t` at which the `over`
-            // oldest points end, then take every older point and the first ones of age `t`.
+            // oldest points end, then take every older point and as many of age `t` as wanted.
             // The counts of this frame's ages, less the points replaced in place.
             let mut count: [usize; MAX_AGE as usize] =
                 std::array::from_fn(|a| self.born_count[((now - a as u32) % MAX_AGE) as usize]);
@@ -800,8 +800,6 @@ impl RenderCache {
                 let out = if a > t { &mut old } else { &mut tied };
                 out.extend(list.iter().map(|&i| i as usize).filter(|&i| !taken[i]));
             }
-            old.sort_unstable();
-            old.dedup();
             tied.sort_unstable();
             tied.dedup();
             // Which of the ties go is drawn by a per-frame hash: the slots of one frame's
@@ -815,6 +813,7 @@ impl RenderCache {
             let mut victims = old;
             victims.extend(tied);
             victims.sort_unstable();
+            victims.dedup();
             // The lists agree with the birth counts: as many victims as were wanted, each once.
             debug_assert_eq!(victims.len(), over);
             debug_assert!(victims.windows(2).all(|p| p[0] < p[1]));
