@@ -4,8 +4,8 @@
 //!
 //! A frame: bring an eighth of the points up to the latest snapshot (diffuse ones by a
 //! lookup, no ray; view-dependent ones are marked stale); evict the points that reached
-//! the maximum age; project the points into a z-buffer; drop points much farther than their 3x3 neighbourhood (seen through a gap);
-//! build the priority image (empty pixels, old points, view-dependent points under motion,
+//! the maximum age; project the points into a z-buffer; drop points much farther than
+//! their 3x3 neighbourhood (seen through a gap); build the priority image (empty pixels, old points, view-dependent points under motion,
 //! and pixels that open up under the camera extrapolated one frame ahead); shade the frame's
 //! sample budget at the highest-priority pixels (jittered inside the pixel) and insert the
 //! results, replacing the oldest points, straight into the z-buffer; then fill the holes,
@@ -15,8 +15,8 @@
 //! Invariants: the cache holds at most `capacity` points; a point's colour is either a lookup
 //! of the snapshot its stamp names (diffuse) or a traced sample (view dependent), and a
 //! snapshot reaches every point within [`RECOLOUR_FRAMES`] frames (twice that after an
-//! eviction moved it); a z-buffer entry's copy of its point's colour and age is that point's as of
-//! this frame; nothing here knows of the solver beyond the [`Snapshot`]. Given the same
+//! eviction moved it); a z-buffer entry's copy of its point's colour and age is that
+//! point's as of this frame; nothing here knows of the solver beyond the [`Snapshot`]. Given the same
 //! frames, cameras, snapshots and seed, the images are identical whatever the pool's size
 //! (the budget is chosen by histograms and a hash, samples use per-pixel streams, and the
 //! parallel passes write disjoint pixels).
@@ -745,8 +745,8 @@ impl RenderCache {
     /// now, and the point's slot, which projected there, stays near the same pixels as the
     /// camera moves, so the projection's scattered writes stay coherent (replacing the
     /// oldest points everywhere scrambled the slot order, and the projection ran at half
-    /// its speed). The other samples take free capacity, then the oldest points (ties: the
-    /// lowest index), which leave the z-buffer.
+    /// its speed). The other samples take free capacity, then the oldest points (among
+    /// points of one age, drawn by a per-frame hash), which leave the z-buffer.
     fn place(&mut self, fresh: Vec<Sample>) -> Vec<usize> {
         let (len, now) = (self.len(), self.now());
         let mut slots = vec![usize::MAX; fresh.len()];
@@ -1248,7 +1248,8 @@ struct Occupancy {
 }
 
 impl Occupancy {
-    /// The bits of `zbuf` (`w x h`), in parallel over rows, reusing `words`' allocation.
+    /// The bits of the depth plane `depth` (`w x h`; finite where a point shows), in
+    /// parallel over rows, reusing `words`' allocation.
     fn build(depth: &[f32], w: usize, h: usize, mut words: Vec<u64>) -> Self {
         let per_row = w.div_ceil(64);
         words.clear();
