@@ -14,6 +14,28 @@ fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
+/// `stream` of the Cornell box at draft quality, `frames` frames of `size` (WxH), raw frames
+/// to stdout, then `extra`.
+fn draft_stream(frames: u32, (w, h): (u32, u32), extra: &[&str]) -> Output {
+    let (frames, w, h) = (frames.to_string(), w.to_string(), h.to_string());
+    let mut args = vec![
+        "stream",
+        "scenes/cornell.toml",
+        "--quality",
+        "draft",
+        "--frames",
+        &frames,
+        "--width",
+        &w,
+        "--height",
+        &h,
+        "--out",
+        "-",
+    ];
+    args.extend(extra);
+    radcast(&args)
+}
+
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("radcast-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -446,22 +468,7 @@ fn stream_writes_identical_frames_when_deterministic() {
         &[][..],
         &["--solver-priority", "low", "--display-threads", "2"],
     ] {
-        let mut args = vec![
-            "stream",
-            "scenes/cornell.toml",
-            "--quality",
-            "draft",
-            "--frames",
-            "3",
-            "--width",
-            "16",
-            "--height",
-            "8",
-            "--out",
-            "-",
-        ];
-        args.extend(split);
-        let o = radcast(&args);
+        let o = draft_stream(3, (16, 8), split);
         let e = text(&o.stderr);
         assert!(o.status.success(), "{e}");
         assert!(!e.contains("normal priority"), "{e}");
@@ -471,26 +478,18 @@ fn stream_writes_identical_frames_when_deterministic() {
     // YUV4MPEG2: a header, then per frame "FRAME\n" and three full planes (4:4:4); the
     // stats file has one row per frame.
     let stats = tmp("stream-stats.csv");
-    let o = radcast(&[
-        "stream",
-        "scenes/cornell.toml",
-        "--quality",
-        "draft",
-        "--frames",
-        "2",
-        "--width",
-        "16",
-        "--height",
-        "8",
-        "--fps",
-        "25",
-        "--format",
-        "y4m",
-        "--stats",
-        stats.to_str().unwrap(),
-        "--out",
-        "-",
-    ]);
+    let o = draft_stream(
+        2,
+        (16, 8),
+        &[
+            "--fps",
+            "25",
+            "--format",
+            "y4m",
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+    );
     assert!(o.status.success(), "{}", text(&o.stderr));
     let header = b"YUV4MPEG2 W16 H8 F25000:1000 Ip A1:1 C444\n";
     assert!(
@@ -540,26 +539,9 @@ fn stream_writes_identical_frames_when_deterministic() {
 fn stream_fits_its_samples_to_a_frame_time() {
     let requested = |extra: &[&str]| -> Vec<usize> {
         let stats = tmp(&format!("paced-{}.csv", extra.len()));
-        let mut args = vec![
-            "stream",
-            "scenes/cornell.toml",
-            "--quality",
-            "draft",
-            "--frames",
-            "5",
-            "--width",
-            "40",
-            "--height",
-            "25",
-            "--budget",
-            "0.5",
-            "--stats",
-            stats.to_str().unwrap(),
-            "--out",
-            "-",
-        ];
+        let mut args = vec!["--budget", "0.5", "--stats", stats.to_str().unwrap()];
         args.extend(extra);
-        let o = radcast(&args);
+        let o = draft_stream(5, (40, 25), &args);
         assert!(o.status.success(), "{}", text(&o.stderr));
         let rows = std::fs::read_to_string(&stats).unwrap();
         let mut lines = rows.lines();
