@@ -435,7 +435,7 @@ mod tests {
 
     /// Feeds `pacer` frames whose passes take `passes` ms and whose samples `cost` ms each,
     /// as the display would, and returns the budgets it chose.
-    fn run(pacer: &mut Pacer, passes: f64, cost: f64, frames: usize) -> Vec<usize> {
+    fn feed(pacer: &mut Pacer, passes: f64, cost: f64, frames: usize) -> Vec<usize> {
         (0..frames)
             .map(|_| {
                 let n = pacer.budget();
@@ -450,13 +450,13 @@ mod tests {
     fn the_pacer_fits_the_samples_to_the_time_left() {
         // 8 ms of passes and 1 us a sample leave 8,000 samples in a 16 ms frame.
         let mut p = Pacer::new(15_000, Some(16.0));
-        let budgets = run(&mut p, 8.0, 0.001, 20);
+        let budgets = feed(&mut p, 8.0, 0.001, 20);
         assert_eq!(budgets[0], 15_000, "the first frame has nothing to go by");
         let last = *budgets.last().unwrap();
         assert!((7_990..=8_010).contains(&last), "{budgets:?}");
         // Samples turning twice as dear (caustics in view): the count follows, halving
         // within a few frames.
-        let budgets = run(&mut p, 8.0, 0.002, 20);
+        let budgets = feed(&mut p, 8.0, 0.002, 20);
         assert_eq!(budgets[0], last, "{budgets:?}");
         assert!(budgets[5] < 4_600, "{budgets:?}");
         let last = *budgets.last().unwrap();
@@ -467,14 +467,14 @@ mod tests {
     fn the_pacer_keeps_between_its_floor_and_the_budget() {
         // Passes alone over the target: the floor, a fifth of the budget.
         let mut p = Pacer::new(15_000, Some(16.0));
-        let budgets = run(&mut p, 30.0, 0.001, 10);
+        let budgets = feed(&mut p, 30.0, 0.001, 10);
         assert_eq!(*budgets.last().unwrap(), 3_000);
         // Cheap frames: never above the budget.
         let mut p = Pacer::new(15_000, Some(16.0));
-        assert!(run(&mut p, 1.0, 1e-6, 10).iter().all(|&n| n == 15_000));
+        assert!(feed(&mut p, 1.0, 1e-6, 10).iter().all(|&n| n == 15_000));
         // No target: always the budget, whatever the frames cost.
         let mut p = Pacer::new(15_000, None);
-        assert!(run(&mut p, 30.0, 0.01, 10).iter().all(|&n| n == 15_000));
+        assert!(feed(&mut p, 30.0, 0.01, 10).iter().all(|&n| n == 15_000));
     }
 
     #[test]
