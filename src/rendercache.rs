@@ -966,12 +966,14 @@ impl RenderCache {
         let (zbuf, depth) = (&self.zbuf, &self.depth);
         let (accum, sampled_at) = (&self.accum, &self.sampled_at);
         let (still, view, frame) = (self.still, self.view, self.frame);
+        let blank = &vec![0; occ.per_row][..];
         let counts: Vec<(usize, usize, usize)> = self
             .image
             .par_chunks_mut(w)
             .enumerate()
             .map(|(y, row)| {
                 let (mut filled, mut empty, mut fresh) = (0, 0, 0);
+                let rows = occ.rows(y, blank);
                 for (x, px) in row.iter_mut().enumerate() {
                     let k = y * w + x;
                     if zbuf[k].point != NONE {
@@ -983,9 +985,12 @@ impl RenderCache {
                         fresh += (at != NEVER && frame - at < FRESH_AGE as u64) as usize;
                         // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
                         let weight = |d: usize| [4.0, 2.0, 1.0][d];
-                        let fill = occ
-                            .window_mean(depth, zbuf, (x, y), 1, weight)
-                            .or_else(|| occ.window_mean(depth, zbuf, (x, y), 3, |_| 1.0));
+                        let code = Occupancy::window(&rows, x);
+                        let fill = if code & WINDOW3 != 0 {
+                            occ.window_mean(depth, zbuf, (x, y), code & WINDOW3, weight)
+                        } else {
+                            occ.window_mean(depth, zbuf, (x, y), code, |_| 1.0)
+                        };
                         match fill {
                             Some(c) => {
                                 *px = c;
@@ -1238,8 +1243,9 @@ impl RenderCache {
     }
 }
 
-/// Which pixels of the z-buffer show a point, as bits: row y's pixel x is bit `x % 64` of
-/// word `y * words + x / 64`.
+/// Which pixels of the z-buffer show a point, as bits, each row padded with a zero word on
+/// either side (so that a window reaching past the image's edge reads zeros): pixel (x, y)
+/// is bit `x % 64` of word `y * per_row + 1 + x / 64`.
 struct Occupancy {
     words: Vec<u64>,
     per_row: usize,
@@ -1247,18 +1253,21 @@ struct Occupancy {
     h: usize,
 }
 
+/// The 3x3 window's bits in a [`Occupancy::window`] code: rows 2..=4, columns 2..=4.
+const WINDOW3: u64 = 0b111 << 16 | 0b111 << 23 | 0b111 << 30;
+
 impl Occupancy {
     /// The bits of the depth plane `depth` (`w x h`; finite where a point shows), in
     /// parallel over rows, reusing `words`' allocation.
     fn build(depth: &[f32], w: usize, h: usize, mut words: Vec<u64>) -> Self {
-        let per_row = w.div_ceil(64);
+        let per_row = w.div_ceil(64) + 2;
         words.clear();
         words.resize(per_row * h, 0);
         words
             .par_chunks_mut(per_row)
             .zip(depth.par_chunks(w))
             .for_each(|(out, row)| {
-                for (word, px) in out.iter_mut().zip(row.chunks(64)) {
+                for (word, px) in out[1..].iter_mut().zip(row.chunks(64)) {
                     *word = px
                         .iter()
                         .enumerate()
@@ -1277,21 +1286,36 @@ impl Occupancy {
         self.words
     }
 
-    /// The bits of pixels `x0 .. x0 + len` of row `y` (`len` <= 64 - 1), bit 0 for `x0`.
-    #[inline]
-    fn span(&self, y: usize, x0: usize, len: usize) -> u64 {
-        let row = &self.words[y * self.per_row..(y + 1) * self.per_row];
-        let (i, off) = (x0 / 64, x0 % 64);
-        let mut bits = row[i] >> off;
-        if off + len > 64 && i + 1 < row.len() {
-            bits |= row[i + 1] << (64 - off);
-        }
-        bits & ((1u64 << len) - 1)
+    /// The bits of the seven rows `y - 3 ..= y + 3` for [`Occupancy::window`], a row of
+    /// zeros (`blank`, [`Occupancy::per_row`] long) for those off the image.
+    fn rows<'a>(&'a self, y: usize, blank: &'a [u64]) -> [&'a [u64]; 7] {
+        std::array::from_fn(|r| match (y + r).checked_sub(3) {
+            Some(yy) if yy < self.h => &self.words[yy * self.per_row..][..self.per_row],
+            _ => blank,
+        })
     }
 
-    /// The weighted mean colour of the points shown in the (2r+1)^2 window around `at`,
-    /// clipped to the image, whose depth is within the tolerance of the nearest point there;
-    /// `weight` takes the Manhattan distance. `None` when the window holds no point. The
+    /// The 7x7 window around pixel x of the row whose [`Occupancy::rows`] are `rows`, as a
+    /// 49-bit code: bit `7 r + c` is set when pixel `(x - 3 + c, y - 3 + r)` lies on the
+    /// image and shows a point. Row-major, so that visiting the bits in order visits the
+    /// window in row order, then column order; and built once per hole for both filters (a
+    /// 3x3 window is a mask of it), where reading the rows' bits per filter cost a quarter
+    /// of a sparse frame's hole filling.
+    #[inline]
+    fn window(rows: &[&[u64]; 7], x: usize) -> u64 {
+        // Column x - 3 sits at bit x + 61 of the padded row.
+        let (i, off) = ((x + 61) / 64, (x + 61) % 64);
+        let mut code = 0;
+        for (r, row) in rows.iter().enumerate() {
+            let pair = u128::from(row[i]) | u128::from(row[i + 1]) << 64;
+            code |= ((pair >> off) as u64 & 0x7f) << (7 * r);
+        }
+        code
+    }
+
+    /// The weighted mean colour of the points in `code` (bits of the window around `at`,
+    /// [`Occupancy::window`]) whose depth is within the tolerance of the nearest of them;
+    /// `weight` takes the Manhattan distance from `at`. `None` when `code` is empty. The
     /// sum runs in row order, then column order.
     #[inline]
     fn window_mean(
@@ -1299,35 +1323,34 @@ impl Occupancy {
         depth: &[f32],
         zbuf: &[Shown],
         (x, y): (usize, usize),
-        r: usize,
+        code: u64,
         weight: impl Fn(usize) -> f32,
     ) -> Option<Rgb> {
-        let (w, h) = (self.w, self.h);
-        let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-        let rows = y.saturating_sub(r)..(y + r + 1).min(h);
+        // The pixel of bit b; on the image whenever the bit is set.
+        let w = self.w;
+        let pixel = |b: u32| {
+            let (r, c) = ((b / 7) as usize, (b % 7) as usize);
+            ((y + r - 3) * w + x + c - 3, r.abs_diff(3) + c.abs_diff(3))
+        };
         let mut near = f32::INFINITY;
-        for yy in rows.clone() {
-            let mut bits = self.span(yy, x0, x1 - x0);
-            while bits != 0 {
-                near = near.min(depth[yy * w + x0 + bits.trailing_zeros() as usize]);
-                bits &= bits - 1;
-            }
+        let mut bits = code;
+        while bits != 0 {
+            near = near.min(depth[pixel(bits.trailing_zeros()).0]);
+            bits &= bits - 1;
         }
         if !near.is_finite() {
             return None;
         }
         let limit = near * (1.0 + DEPTH_TOLERANCE);
         let (mut sum, mut wsum) = (Rgb::ZERO, 0.0f32);
-        for yy in rows {
-            let mut bits = self.span(yy, x0, x1 - x0);
-            while bits != 0 {
-                let xx = x0 + bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                if depth[yy * w + xx] <= limit {
-                    let wt = weight(xx.abs_diff(x) + yy.abs_diff(y));
-                    sum += zbuf[yy * w + xx].color * wt;
-                    wsum += wt;
-                }
+        let mut bits = code;
+        while bits != 0 {
+            let (k, d) = pixel(bits.trailing_zeros());
+            bits &= bits - 1;
+            if depth[k] <= limit {
+                let wt = weight(d);
+                sum += zbuf[k].color * wt;
+                wsum += wt;
             }
         }
         (wsum > 0.0).then(|| sum / wsum)
