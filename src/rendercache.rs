@@ -1251,7 +1251,21 @@ struct Occupancy {
     per_row: usize,
     w: usize,
     h: usize,
+    /// Per bit of a [`Occupancy::window`] code: its pixel's index less the window corner's.
+    offsets: [usize; 49],
 }
+
+/// Per bit of a [`Occupancy::window`] code: the Manhattan distance of its pixel from the
+/// window's centre.
+const WINDOW_DISTANCE: [u8; 49] = {
+    let mut d = [0; 49];
+    let mut b = 0;
+    while b < 49 {
+        d[b] = ((b / 7).abs_diff(3) + (b % 7).abs_diff(3)) as u8;
+        b += 1;
+    }
+    d
+};
 
 /// The 3x3 window's bits in a [`Occupancy::window`] code: rows 2..=4, columns 2..=4.
 const WINDOW3: u64 = 0b111 << 16 | 0b111 << 23 | 0b111 << 30;
@@ -1279,6 +1293,7 @@ impl Occupancy {
             per_row,
             w,
             h,
+            offsets: std::array::from_fn(|b| b / 7 * w + b % 7),
         }
     }
 
@@ -1326,11 +1341,15 @@ impl Occupancy {
         code: u64,
         weight: impl Fn(usize) -> f32,
     ) -> Option<Rgb> {
-        // The pixel of bit b; on the image whenever the bit is set.
-        let w = self.w;
+        // The pixel of bit b, on the image whenever the bit is set, and its distance; the
+        // window's corner may lie off the image, so its index wraps.
+        let corner = (y * self.w + x).wrapping_sub(3 * self.w + 3);
         let pixel = |b: u32| {
-            let (r, c) = ((b / 7) as usize, (b % 7) as usize);
-            ((y + r - 3) * w + x + c - 3, r.abs_diff(3) + c.abs_diff(3))
+            let b = b as usize;
+            (
+                corner.wrapping_add(self.offsets[b]),
+                WINDOW_DISTANCE[b] as usize,
+            )
         };
         let mut near = f32::INFINITY;
         let mut bits = code;
