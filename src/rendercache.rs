@@ -1198,11 +1198,14 @@ impl RenderCache {
                 let (mut above, mut ties) = (Vec::new(), Vec::new());
                 for (j, &l) in ls.iter().enumerate() {
                     let k = (c * CHUNK + j) as u32;
-                    if l > t {
-                        above.push(k);
-                    } else if l == t {
-                        let h = hash(k as u64 ^ salt);
-                        if h <= bound {
+                    // Hashed whatever its level, so that the one branch per pixel (kept or
+                    // not) is rarely taken: branching on the level first mispredicted on
+                    // every other pixel where half of them tie, and cost twice the time.
+                    let h = hash(k as u64 ^ salt);
+                    if (l > t) | ((l == t) & (h <= bound)) {
+                        if l > t {
+                            above.push(k);
+                        } else {
                             ties.push((h, k));
                         }
                     }
