@@ -966,14 +966,13 @@ impl RenderCache {
         let (zbuf, depth) = (&self.zbuf, &self.depth);
         let (accum, sampled_at) = (&self.accum, &self.sampled_at);
         let (still, view, frame) = (self.still, self.view, self.frame);
-        let blank = &vec![0; occ.per_row][..];
         let counts: Vec<(usize, usize, usize)> = self
             .image
             .par_chunks_mut(w)
             .enumerate()
-            .map(|(y, row)| {
+            .map_init(Vec::new, |cols, (y, row)| {
                 let (mut filled, mut empty, mut fresh) = (0, 0, 0);
-                let rows = occ.rows(y, blank);
+                occ.columns(y, cols);
                 for (x, px) in row.iter_mut().enumerate() {
                     let k = y * w + x;
                     if zbuf[k].point != NONE {
@@ -985,7 +984,7 @@ impl RenderCache {
                         fresh += (at != NEVER && frame - at < FRESH_AGE as u64) as usize;
                         // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
                         let weight = |d: usize| [4.0, 2.0, 1.0][d];
-                        let code = Occupancy::window(&rows, x);
+                        let code = Occupancy::window(cols, x);
                         let fill = if code & WINDOW3 != 0 {
                             occ.window_mean(depth, zbuf, (x, y), code & WINDOW3, weight)
                         } else {
@@ -1246,45 +1245,59 @@ impl RenderCache {
     }
 }
 
-/// Which pixels of the z-buffer show a point, as bits, each row padded with a zero word on
-/// either side (so that a window reaching past the image's edge reads zeros): pixel (x, y)
-/// is bit `x % 64` of word `y * per_row + 1 + x / 64`.
+/// Which pixels of the z-buffer show a point, as bits: pixel (x, y) is bit `x % 64` of
+/// word `y * per_row + x / 64`.
 struct Occupancy {
     words: Vec<u64>,
     per_row: usize,
     w: usize,
     h: usize,
     /// Per bit of a [`Occupancy::window`] code: its pixel's index less the window corner's.
-    offsets: [usize; 49],
+    offsets: [usize; 64],
 }
 
 /// Per bit of a [`Occupancy::window`] code: the Manhattan distance of its pixel from the
 /// window's centre.
-const WINDOW_DISTANCE: [u8; 49] = {
-    let mut d = [0; 49];
+const WINDOW_DISTANCE: [u8; 64] = {
+    let mut d = [0; 64];
     let mut b = 0;
-    while b < 49 {
-        d[b] = ((b / 7).abs_diff(3) + (b % 7).abs_diff(3)) as u8;
+    while b < 64 {
+        d[b] = ((b % 8).abs_diff(3) + (b / 8).abs_diff(3)) as u8;
         b += 1;
     }
     d
 };
 
-/// The 3x3 window's bits in a [`Occupancy::window`] code: rows 2..=4, columns 2..=4.
-const WINDOW3: u64 = 0b111 << 16 | 0b111 << 23 | 0b111 << 30;
+/// The 3x3 window's bits in a [`Occupancy::window`] code: rows 2..=4 of columns 2..=4.
+const WINDOW3: u64 = 0b11100 << 16 | 0b11100 << 24 | 0b11100 << 32;
+
+/// Per byte: a word whose byte i holds bit i of it, in its lowest bit.
+const SPREAD: [u64; 256] = {
+    let mut t = [0; 256];
+    let mut v = 0;
+    while v < 256 {
+        let mut i = 0;
+        while i < 8 {
+            t[v] |= ((v as u64 >> i) & 1) << (8 * i);
+            i += 1;
+        }
+        v += 1;
+    }
+    t
+};
 
 impl Occupancy {
     /// The bits of the depth plane `depth` (`w x h`; finite where a point shows), in
     /// parallel over rows, reusing `words`' allocation.
     fn build(depth: &[f32], w: usize, h: usize, mut words: Vec<u64>) -> Self {
-        let per_row = w.div_ceil(64) + 2;
+        let per_row = w.div_ceil(64);
         words.clear();
         words.resize(per_row * h, 0);
         words
             .par_chunks_mut(per_row)
             .zip(depth.par_chunks(w))
             .for_each(|(out, row)| {
-                for (word, px) in out[1..].iter_mut().zip(row.chunks(64)) {
+                for (word, px) in out.iter_mut().zip(row.chunks(64)) {
                     *word = px
                         .iter()
                         .enumerate()
@@ -1296,7 +1309,7 @@ impl Occupancy {
             per_row,
             w,
             h,
-            offsets: std::array::from_fn(|b| b / 7 * w + b % 7),
+            offsets: std::array::from_fn(|b| b % 8 * w + b / 8),
         }
     }
 
@@ -1304,37 +1317,44 @@ impl Occupancy {
         self.words
     }
 
-    /// The bits of the seven rows `y - 3 ..= y + 3` for [`Occupancy::window`], a row of
-    /// zeros (`blank`, [`Occupancy::per_row`] long) for those off the image.
-    fn rows<'a>(&'a self, y: usize, blank: &'a [u64]) -> [&'a [u64]; 7] {
-        std::array::from_fn(|r| match (y + r).checked_sub(3) {
-            Some(yy) if yy < self.h => &self.words[yy * self.per_row..][..self.per_row],
-            _ => blank,
-        })
+    /// The columns of the seven rows `y - 3 ..= y + 3` around row `y`, into `cols`: byte
+    /// `8 + x` of the words (little-endian) holds bit r set when pixel `(x, y - 3 + r)` lies
+    /// on the image and shows a point; a word of zeros pads either side. One pass per row
+    /// turns the rows' bits into columns, so that a hole's window is one read
+    /// ([`Occupancy::window`]), where reading seven rows' bits per hole cost most of a
+    /// sparse frame's hole filling.
+    fn columns(&self, y: usize, cols: &mut Vec<u64>) {
+        cols.clear();
+        cols.resize(8 * self.per_row + 2, 0);
+        for r in 0..7 {
+            let Some(yy) = (y + r).checked_sub(3).filter(|&yy| yy < self.h) else {
+                continue;
+            };
+            let row = &self.words[yy * self.per_row..][..self.per_row];
+            for (word, out) in row.iter().zip(cols[1..].chunks_mut(8)) {
+                for (j, o) in out.iter_mut().enumerate() {
+                    *o |= SPREAD[(word >> (8 * j)) as u8 as usize] << r;
+                }
+            }
+        }
     }
 
-    /// The 7x7 window around pixel x of the row whose [`Occupancy::rows`] are `rows`, as a
-    /// 49-bit code: bit `7 r + c` is set when pixel `(x - 3 + c, y - 3 + r)` lies on the
-    /// image and shows a point. Row-major, so that visiting the bits in order visits the
-    /// window in row order, then column order; and built once per hole for both filters (a
-    /// 3x3 window is a mask of it), where reading the rows' bits per filter cost a quarter
-    /// of a sparse frame's hole filling.
+    /// The 7x7 window around pixel x of the row whose [`Occupancy::columns`] are `cols`, as
+    /// a code: bit `8 c + r` is set when pixel `(x - 3 + c, y - 3 + r)` lies on the image
+    /// and shows a point (bits `8 c + 7` and those of `c` = 7 are clear). Visiting the bits
+    /// in order visits the window in column order, then row order.
     #[inline]
-    fn window(rows: &[&[u64]; 7], x: usize) -> u64 {
-        // Column x - 3 sits at bit x + 61 of the padded row.
-        let (i, off) = ((x + 61) / 64, (x + 61) % 64);
-        let mut code = 0;
-        for (r, row) in rows.iter().enumerate() {
-            let pair = u128::from(row[i]) | u128::from(row[i + 1]) << 64;
-            code |= ((pair >> off) as u64 & 0x7f) << (7 * r);
-        }
-        code
+    fn window(cols: &[u64], x: usize) -> u64 {
+        // Column x - 3 is byte x + 5 of the padded words.
+        let (i, off) = ((x + 5) / 8, (x + 5) % 8);
+        let pair = u128::from(cols[i]) | u128::from(cols[i + 1]) << 64;
+        (pair >> (8 * off)) as u64 & 0x00ff_ffff_ffff_ffff
     }
 
     /// The weighted mean colour of the points in `code` (bits of the window around `at`,
     /// [`Occupancy::window`]) whose depth is within the tolerance of the nearest of them;
     /// `weight` takes the Manhattan distance from `at`. `None` when `code` is empty. The
-    /// sum runs in row order, then column order.
+    /// sum runs in column order, then row order.
     #[inline]
     fn window_mean(
         &self,
@@ -1399,6 +1419,85 @@ fn hash(mut x: u64) -> u64 {
 mod tests {
     use super::*;
     use crate::scene::Camera;
+
+    /// The hole filling's windows of bits give what a scan of every pixel of the window
+    /// gives: the 3x3 weighted mean where a 3x3 neighbour shows a point, else the 7x7
+    /// mean, each over the points within the depth tolerance of the window's nearest;
+    /// on images that cross word boundaries and are narrower or shorter than a window.
+    #[test]
+    fn hole_windows_agree_with_a_scan_of_the_window() {
+        let mut rng = Rng::new(11, 2);
+        for (w, h, density) in [(70, 9, 0.3), (130, 5, 0.05), (5, 4, 0.4), (64, 64, 0.1)] {
+            let n = w * h;
+            let mut depth = vec![f32::INFINITY; n];
+            let mut zbuf = vec![Shown::EMPTY; n];
+            for k in 0..n {
+                if rng.next_f32() < density {
+                    // Two surfaces, so that the tolerance splits some windows.
+                    depth[k] = if rng.next_f32() < 0.5 { 1.0 } else { 3.0 } + rng.next_f32() * 0.05;
+                    zbuf[k] = Shown {
+                        point: k as u32,
+                        color: Rgb::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
+                        age: 0,
+                        view_dependent: false,
+                    };
+                }
+            }
+            let scan = |x: usize, y: usize, r: usize, weighted: bool| {
+                let mut pts = Vec::new();
+                for yy in y.saturating_sub(r)..(y + r + 1).min(h) {
+                    for xx in x.saturating_sub(r)..(x + r + 1).min(w) {
+                        if depth[yy * w + xx].is_finite() {
+                            pts.push((yy * w + xx, xx.abs_diff(x) + yy.abs_diff(y)));
+                        }
+                    }
+                }
+                let near = pts
+                    .iter()
+                    .map(|&(k, _)| depth[k])
+                    .fold(f32::INFINITY, f32::min);
+                let (mut sum, mut wsum) = (Rgb::ZERO, 0.0);
+                for &(k, d) in &pts {
+                    if depth[k] <= near * (1.0 + DEPTH_TOLERANCE) {
+                        let wt = if weighted { [4.0, 2.0, 1.0][d] } else { 1.0 };
+                        sum += zbuf[k].color * wt;
+                        wsum += wt;
+                    }
+                }
+                (wsum > 0.0).then(|| sum / wsum)
+            };
+            let occ = Occupancy::build(&depth, w, h, Vec::new());
+            let mut cols = Vec::new();
+            let (mut by3, mut by7) = (0, 0);
+            for y in 0..h {
+                occ.columns(y, &mut cols);
+                for x in 0..w {
+                    if depth[y * w + x].is_finite() {
+                        continue;
+                    }
+                    let code = Occupancy::window(&cols, x);
+                    let got = if code & WINDOW3 != 0 {
+                        by3 += 1;
+                        occ.window_mean(&depth, &zbuf, (x, y), code & WINDOW3, |d| {
+                            [4.0, 2.0, 1.0][d]
+                        })
+                    } else {
+                        by7 += 1;
+                        occ.window_mean(&depth, &zbuf, (x, y), code, |_| 1.0)
+                    };
+                    let want = scan(x, y, 1, true).or_else(|| scan(x, y, 3, false));
+                    match (got, want) {
+                        (Some(a), Some(b)) => assert!(
+                            (a - b).abs().max_element() < 1e-5,
+                            "{w}x{h} ({x}, {y}): {a} against {b}"
+                        ),
+                        (a, b) => assert_eq!(a.is_some(), b.is_some(), "{w}x{h} ({x}, {y})"),
+                    }
+                }
+            }
+            assert!(by3 > 0 && by7 > 0, "{w}x{h}: {by3} {by7}");
+        }
+    }
 
     #[test]
     fn floor_small_rounds_down_over_the_image_range() {
