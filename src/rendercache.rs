@@ -982,15 +982,7 @@ impl RenderCache {
                         // A pixel whose recent sample saw nothing (background) is fresh.
                         let at = sampled_at[k];
                         fresh += (at != NEVER && frame - at < FRESH_AGE as u64) as usize;
-                        // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
-                        let weight = |d: usize| [4.0, 2.0, 1.0][d];
-                        let code = Occupancy::window(cols, x);
-                        let fill = if code & WINDOW3 != 0 {
-                            occ.window_mean(depth, zbuf, (x, y), code & WINDOW3, weight)
-                        } else {
-                            occ.window_mean(depth, zbuf, (x, y), code, |_| 1.0)
-                        };
-                        match fill {
+                        match occ.fill(depth, zbuf, cols, (x, y)) {
                             Some(c) => {
                                 *px = c;
                                 filled += 1;
@@ -1351,6 +1343,20 @@ impl Occupancy {
         (pair >> (8 * off)) as u64 & 0x00ff_ffff_ffff_ffff
     }
 
+    /// The colour that fills the hole at `at` (on the row whose [`Occupancy::columns`] are
+    /// `cols`): the 3x3 weighted mean (4 centre, 2 edge, 1 corner) where a 3x3 neighbour
+    /// shows a point, else the 7x7 mean; `None` when no 7x7 neighbour shows one.
+    #[inline]
+    fn fill(&self, depth: &[f32], zbuf: &[Shown], cols: &[u64], at: (usize, usize)) -> Option<Rgb> {
+        let code = Occupancy::window(cols, at.0);
+        if code & WINDOW3 != 0 {
+            // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
+            self.window_mean(depth, zbuf, at, code & WINDOW3, |d| [4.0, 2.0, 1.0][d])
+        } else {
+            self.window_mean(depth, zbuf, at, code, |_| 1.0)
+        }
+    }
+
     /// The weighted mean colour of the points in `code` (bits of the window around `at`,
     /// [`Occupancy::window`]) whose depth is within the tolerance of the nearest of them;
     /// `weight` takes the Manhattan distance from `at`. `None` when `code` is empty. The
@@ -1475,17 +1481,14 @@ mod tests {
                     if depth[y * w + x].is_finite() {
                         continue;
                     }
-                    let code = Occupancy::window(&cols, x);
-                    let got = if code & WINDOW3 != 0 {
+                    let got = occ.fill(&depth, &zbuf, &cols, (x, y));
+                    let near = scan(x, y, 1, true);
+                    if near.is_some() {
                         by3 += 1;
-                        occ.window_mean(&depth, &zbuf, (x, y), code & WINDOW3, |d| {
-                            [4.0, 2.0, 1.0][d]
-                        })
                     } else {
                         by7 += 1;
-                        occ.window_mean(&depth, &zbuf, (x, y), code, |_| 1.0)
-                    };
-                    let want = scan(x, y, 1, true).or_else(|| scan(x, y, 3, false));
+                    }
+                    let want = near.or_else(|| scan(x, y, 3, false));
                     match (got, want) {
                         (Some(a), Some(b)) => assert!(
                             (a - b).abs().max_element() < 1e-5,
