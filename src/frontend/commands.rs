@@ -134,8 +134,8 @@ pub fn run(cli: Cli) -> Result<()> {
 
 /// The display settings of `stream` and `view`, checked. The defaults differ: the window
 /// (`interactive`) puts the solver at low priority and the display on every core, so the
-/// frame rate holds while the solver runs (its iterations per second stay the same, as the
-/// window leaves it the pauses of the 60 fps cap); `stream`, which runs flat out, gives
+/// frame rate holds while the solver runs (it gets the display's sequential parts and the
+/// pauses of the 60 fps cap); `stream`, which runs flat out, gives
 /// each a core, as a recording wants the solution to advance per frame (at low priority
 /// the solver took 2.3 times as many frames to converge along the Cornell walk).
 fn display_options(

@@ -9,13 +9,15 @@
 //! core: the display takes the cores it needs when it needs them and the solver the rest,
 //! so a frame never waits for the solver. On this 2-core machine the display's passes run
 //! on both cores and the solver gets the sequential parts, the presentation and the pauses
-//! between frames: in the window on the Soda Shoppe at 640x480, 33 ms a frame against 55
-//! with a core each, for the same solver iterations per second. Without it (`stream`'s
-//! default, one display thread) each side has a core, and the solution advances as much
-//! per frame as it can; once the solver has converged the display moves to a pool of all
-//! cores. The frames do not depend on the pool's size. With `deterministic` the solver
-//! instead takes one step per frame on the display thread, so that fixed seeds and budgets
-//! give the same frames every time. The display sees the solver only through the snapshots.
+//! between frames. In the window on the Soda Shoppe at 640x480 a frame takes 23 ms, 29.5
+//! with the solver at nice 19 (which let it keep a core through the display's passes, see
+//! `lower_priority`), and the solver's 20th snapshot comes 4.1 s after the first frame
+//! instead of 3.1 s (measured side by side). Without it (`stream`'s default, one display
+//! thread) each side has a core, and the solution advances as much per frame as it can;
+//! once the solver has converged the display moves to a pool of all cores. The frames do
+//! not depend on the pool's size. With `deterministic` the solver instead takes one step
+//! per frame on the display thread, so that fixed seeds and budgets give the same frames
+//! every time. The display sees the solver only through the snapshots.
 
 use crate::accel::Accel;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
@@ -303,9 +305,28 @@ impl Pacer {
     }
 }
 
-/// Puts the calling thread at the lowest scheduling priority (nice 19 on Linux). Failing
-/// costs only the display's rate, so it is reported, not fatal.
+/// Puts the calling thread at the lowest scheduling priority: `SCHED_IDLE` on Linux, which
+/// runs only on a core no other thread wants, else nice 19. Nice 19 alone did not keep the
+/// solver off the display's cores: Linux's scheduler (EEVDF) lets a running thread finish
+/// its time slice before a waking thread of higher priority takes its core, so each of the
+/// display's parallel passes waited for the solver's slice to end on one of the two cores.
+/// Along the Cornell walk (640x480, `--frame-ms 16`, two rounds side by side) the first 60
+/// frames took a median of 18.5-20.2 ms at nice 19 and 15.3-17.1 ms at `SCHED_IDLE`; the
+/// solver then converges 1.6-1.8 times as many frames later, as it no longer takes time
+/// from the display. Failing costs only the display's rate, so it is reported, not fatal.
 fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        use thread_priority::unix::{
+            set_thread_priority_and_policy, thread_native_id, NormalThreadSchedulePolicy,
+            ThreadSchedulePolicy,
+        };
+        let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
+        let id = thread_native_id();
+        if set_thread_priority_and_policy(id, thread_priority::ThreadPriority::Min, idle).is_ok() {
+            return;
+        }
+    }
     use thread_priority::{set_current_thread_priority, ThreadPriority};
     if let Err(e) = set_current_thread_priority(ThreadPriority::Min) {
         eprintln!("radcast: the solver runs at normal priority ({e:?})");
