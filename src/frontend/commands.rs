@@ -18,15 +18,16 @@ use std::time::Instant;
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
-    if let Some(n) = cli.threads {
-        if n == 0 {
-            bail!("--threads must be at least 1");
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("setting up the thread pool")?;
+    if cli.threads == Some(0) {
+        bail!("--threads must be at least 1");
     }
+    // Named, as are the solver and display threads, so that a profile tells them apart
+    // (`perf report --sort comm`). Without --threads, rayon's default count (every core).
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(cli.threads.unwrap_or(0))
+        .thread_name(|i| format!("pool-{i}"))
+        .build_global()
+        .context("setting up the thread pool")?;
     match cli.command {
         Command::Info { scene, json } => info(&scene, json),
         Command::Reference(args) => reference_cmd(&args),

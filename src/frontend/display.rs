@@ -110,6 +110,7 @@ pub fn run<R>(
     let pool_of = |n: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
+            .thread_name(|i| format!("display-{i}"))
             .build()
             .context("building the display pool")
     };
@@ -133,21 +134,24 @@ pub fn run<R>(
                 rayon::broadcast(|_| lower_priority());
             }
             let background = opts.background_solver;
-            sc.spawn(move || {
-                if background {
-                    lower_priority();
-                }
-                loop {
-                    let finished = solver.step();
-                    slot.publish(Arc::new(solver.snapshot()));
-                    if finished {
-                        done.store(true, Ordering::Relaxed);
+            let solver_thread = std::thread::Builder::new().name("solver".into());
+            solver_thread
+                .spawn_scoped(sc, move || {
+                    if background {
+                        lower_priority();
                     }
-                    if finished || stop.load(Ordering::Relaxed) {
-                        break;
+                    loop {
+                        let finished = solver.step();
+                        slot.publish(Arc::new(solver.snapshot()));
+                        if finished {
+                            done.store(true, Ordering::Relaxed);
+                        }
+                        if finished || stop.load(Ordering::Relaxed) {
+                            break;
+                        }
                     }
-                }
-            });
+                })
+                .context("starting the solver thread")?;
             None
         };
         let mut d = Display {
