@@ -2,8 +2,8 @@
 //! a cloud of shaded points reprojected every frame, so that the display runs at its own
 //! rate while new samples trickle in.
 //!
-//! A frame: bring an eighth of the points up to the latest snapshot (diffuse ones by a
-//! lookup, no ray; view-dependent ones are marked stale); evict the points that reached
+//! A frame: bring an eighth of the points on the image up to the latest snapshot (diffuse
+//! ones by a lookup, no ray; view-dependent ones are marked stale); evict the points that reached
 //! the maximum age; project the points into a z-buffer; drop points much farther than
 //! their 3x3 neighbourhood (seen through a gap); build the priority image (empty pixels,
 //! old points, view-dependent points under motion, and pixels that open up under the
@@ -16,8 +16,8 @@
 //!
 //! Invariants: the cache holds at most `capacity` points; a point's colour is either a lookup
 //! of the snapshot its stamp names (diffuse) or a traced sample (view dependent), and a
-//! snapshot reaches every point within [`RECOLOUR_FRAMES`] frames (twice that after an
-//! eviction moved it); a z-buffer entry's copy of its point's colour and age is that
+//! snapshot reaches every point on the image within [`RECOLOUR_FRAMES`] frames of its
+//! coming or of the point's showing (twice that after an eviction moved it); a z-buffer entry's copy of its point's colour and age is that
 //! point's as of this frame; nothing here knows of the solver beyond the [`Snapshot`].
 //! Given the same frames, cameras, snapshots and seed, the images are identical whatever
 //! the pool's size (the budget is chosen by histograms and a hash, samples use per-pixel
@@ -343,7 +343,8 @@ fn floor_small(v: f32) -> u32 {
         .wrapping_sub(0x4b40_0000)
 }
 
-/// A new snapshot reaches every point within this many frames ([`RenderCache::recolour`]).
+/// A new snapshot reaches every point on the image within this many frames
+/// ([`RenderCache::recolour`]).
 const RECOLOUR_FRAMES: usize = 8;
 /// Points recoloured together (neighbours on the image, mostly).
 const RUN: usize = 8;
@@ -460,7 +461,13 @@ impl RenderCache {
             self.clean_turns = if stale { 0 } else { self.clean_turns + 1 };
         }
         self.evict();
-        st.projected = self.project(rig);
+        let stale_shown;
+        (st.projected, stale_shown) = self.project(rig);
+        if stale_shown {
+            // Recolouring skips the points off the image: one that came into view stale
+            // starts the sweep again.
+            self.clean_turns = 0;
+        }
         st.points = self.len();
         if self.stages {
             self.raw = self.zbuf_colours();
@@ -551,8 +558,11 @@ impl RenderCache {
     /// shows in full after [`RECOLOUR_FRAMES`] frames, sprinkled over the image in runs of
     /// a few pixels; while the solver publishes a snapshot a frame, recolouring all points
     /// every frame cost a single-threaded display 10-15 ms of each frame at 640x480. (After
-    /// an eviction moved points, some wait one more turn.) Returns the points recoloured and
-    /// whether any point was stale.
+    /// an eviction moved points, some wait one more turn.) Points off the image in the last
+    /// frame wait until they show: along the Cornell walk two thirds of the cache are
+    /// points left behind, and skipping them took the lookups from 26,000 to 8,000-11,000
+    /// a frame while the solver ran. Returns the points recoloured and whether any point
+    /// on the image was stale.
     fn recolour(&mut self, snap: &Snapshot) -> (usize, bool) {
         let stale = self.now() - MAX_AGE / 2;
         let stamp = snap.epoch() as u16;
@@ -562,14 +572,18 @@ impl RenderCache {
             .hit
             .par_chunks(turn)
             .zip(self.look.par_chunks_mut(turn))
+            .zip(self.pix.par_chunks(turn))
             .enumerate()
             .with_min_len(CHUNK / turn)
-            .map(|(c, (hit, look))| {
+            .map(|(c, ((hit, look), pix))| {
                 let (mut n, mut touched, mut moved) = (0, 0, Vec::new());
                 let run = phase.min(look.len())..(phase + RUN).min(look.len());
                 let first = c * turn + run.start;
-                for (i, (hit, l)) in hit[run.clone()].iter().zip(&mut look[run]).enumerate() {
-                    if l.stamp == stamp {
+                let points = hit[run.clone()].iter().zip(&pix[run.clone()]);
+                for (i, ((hit, &k), l)) in points.zip(&mut look[run]).enumerate() {
+                    // A point off the image waits: the projection reports it stale once it
+                    // shows again ([`RenderCache::project`]).
+                    if l.stamp == stamp || k == NONE {
                         continue;
                     }
                     l.stamp = stamp;
@@ -647,7 +661,8 @@ impl RenderCache {
     }
 
     /// Projects every point into the z-buffer (exact depth ties go to the lower index) and
-    /// notes the pixel it fell on; returns the pixels covered.
+    /// notes the pixel it fell on; returns the pixels covered and whether any shows a point
+    /// whose colour is from an older snapshot.
     ///
     /// Points are projected in blocks of [`BLOCK`] (vectorised), then scattered. The scatter
     /// is branch-free: each pixel keeps the minimum of (depth bits, index) as one integer
@@ -657,7 +672,7 @@ impl RenderCache {
     /// halves, each scattered into a z-buffer of its own; the gather then takes the smaller
     /// key of the two (a minimum: the same whichever half ran first) and the winner's
     /// colour, age and view dependence, in parallel over pixels.
-    fn project(&mut self, rig: &CameraRig) -> usize {
+    fn project(&mut self, rig: &CameraRig) -> (usize, bool) {
         let n = self.zbuf.len();
         let proj = Projector::new(rig);
         let scatter = |keys: &mut Vec<u64>, first: usize, pix: &mut [u32]| {
@@ -704,14 +719,15 @@ impl RenderCache {
             zkey2.clear();
         }
         let (look, second, now) = (&self.look, &zkey2, self.now());
-        let covered = self
+        let stamp = self.epoch as u16;
+        let (covered, stale) = self
             .zbuf
             .par_chunks_mut(CHUNK)
             .zip(self.depth.par_chunks_mut(CHUNK))
             .zip(zkey[..n].par_chunks(CHUNK))
             .enumerate()
             .map(|(c, ((out, depth), keys))| {
-                let mut covered = 0;
+                let (mut covered, mut stale) = (0, 0);
                 for (j, ((o, z), &key)) in out.iter_mut().zip(depth).zip(keys).enumerate() {
                     let key = second.get(c * CHUNK + j).map_or(key, |&b| key.min(b));
                     if key == u64::MAX {
@@ -721,6 +737,7 @@ impl RenderCache {
                         covered += 1;
                         let i = key as u32 as usize;
                         let l = look[i];
+                        stale += (l.stamp != stamp) as usize;
                         *o = Shown {
                             point: i as u32,
                             color: l.color,
@@ -730,11 +747,11 @@ impl RenderCache {
                         *z = f32::from_bits((key >> 32) as u32);
                     }
                 }
-                covered
+                (covered, stale)
             })
-            .sum();
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         (self.zkey, self.zkey2) = (zkey, zkey2);
-        covered
+        (covered, stale > 0)
     }
 
     /// The colour of the point each pixel shows (black where none).

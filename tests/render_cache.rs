@@ -319,6 +319,65 @@ fn a_new_snapshot_reaches_every_point_within_eight_frames() {
     assert_eq!(changed(&images[7], &images[23]), 0);
 }
 
+/// Recolouring skips the points off the image, and catches up once they show again: a
+/// cache that looked away while a new snapshot came shows, within a turn of its return,
+/// the image of a cache that watched (same samples, same ages; no new samples either way).
+#[test]
+fn points_out_of_view_take_a_new_snapshot_when_they_return() {
+    let scene = bundled("cornell");
+    let accel = Accel::build(&scene);
+    let mut solver = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+    solver.step();
+    let first = solver.snapshot();
+    solver.solve(|_| {});
+    let last = solver.snapshot();
+    let (w, h) = (64, 64);
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let mut away = scene.camera.clone();
+    away.target = away.eye - (away.target - away.eye);
+    let away = CameraRig::new(&away, w, h);
+    let shader = Shader::new(&scene, &accel, &first, FullParams::default());
+    let mut watched = RenderCache::new(w, h, 5);
+    let mut looked_away = RenderCache::new(w, h, 5);
+    for _ in 0..60 {
+        for c in [&mut watched, &mut looked_away] {
+            c.frame(&rig, &rig, &first, &shader, (w * h / 8) as usize, false);
+        }
+    }
+    let shader = Shader::new(&scene, &accel, &last, FullParams::default());
+    // Long enough for the sweep to find nothing to do and stop.
+    for _ in 0..40 {
+        watched.frame(&rig, &rig, &last, &shader, 0, false);
+        let st = looked_away.frame(&away, &away, &last, &shader, 0, false);
+        assert_eq!(st.projected, 0, "the points are all behind the camera");
+    }
+    let settled = watched.image().to_vec();
+    let mut differ = Vec::new();
+    for _ in 0..12 {
+        watched.frame(&rig, &rig, &last, &shader, 0, false);
+        looked_away.frame(&rig, &rig, &last, &shader, 0, false);
+        assert_eq!(
+            watched.image(),
+            &settled[..],
+            "the watching cache has settled"
+        );
+        let d = looked_away
+            .image()
+            .iter()
+            .zip(&settled)
+            .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-6)
+            .count();
+        differ.push(d);
+    }
+    let n = (w * h) as usize;
+    // Back in view the points show the old solution, then the turn recolours them.
+    assert!(differ[0] > n / 2, "pixels differing per frame: {differ:?}");
+    assert!(
+        differ[8..].iter().all(|&d| d == 0),
+        "pixels differing per frame: {differ:?}"
+    );
+}
+
 /// Points that nothing replaces leave at the maximum age: with a budget far below the
 /// pixel count, the cache fills, then its first points expire together, and the counts of
 /// births that eviction and placement keep stay consistent (the debug build checks every
