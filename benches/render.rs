@@ -28,6 +28,24 @@ fn final_render(c: &mut Criterion) {
     g.bench_function("flat_render_4x4", |b| {
         b.iter(|| flat::render(&accel, &snap, &rig, 4).width)
     });
+    // What recolouring a point and shading a diffuse hit cost: 4,096 lookups on every
+    // object, at the points of a 64 x 64 grid over (u, v).
+    g.bench_function("smooth_radiance_lookups", |b| {
+        let points: Vec<_> = (0..snap.objects() as u32)
+            .flat_map(|o| {
+                (0..64 * 64).map(move |k| {
+                    let uv = glam::Vec2::new((k % 64) as f32 + 0.5, (k / 64) as f32 + 0.5) / 64.0;
+                    (radcast::scene::ObjectId(o), uv)
+                })
+            })
+            .collect();
+        b.iter(|| {
+            points
+                .iter()
+                .map(|&(o, uv)| snap.smooth_radiance(o, 0, uv).x)
+                .sum::<f32>()
+        })
+    });
     g.finish();
 }
 
