@@ -3,25 +3,25 @@
 //! rate while new samples trickle in.
 //!
 //! A frame: bring an eighth of the points on the image up to the latest snapshot (diffuse
-//! ones by a lookup, no ray; view-dependent ones are marked stale); evict the points that reached
-//! the maximum age; project the points into a z-buffer; drop points much farther than
-//! their 3x3 neighbourhood (seen through a gap); build the priority image (empty pixels,
-//! old points, view-dependent points under motion, and pixels that open up under the
-//! camera extrapolated one frame ahead); shade the frame's sample budget at the
-//! highest-priority pixels (jittered inside the pixel) and insert the results straight
-//! into the z-buffer, each replacing the point its pixel shows, else taking free capacity,
-//! else the oldest point's slot; then fill the holes, with the 3x3 weighted filter (4
-//! centre, 2 edge, 1 corner) where a neighbour has a point and the 7x7 prefilter where
-//! none has.
+//! ones by a lookup, no ray; view-dependent ones are marked stale); evict the points that
+//! reached the maximum age; project the points into a z-buffer; drop points much farther
+//! than their 3x3 neighbourhood (seen through a gap); build the priority image (empty
+//! pixels, old points, view-dependent points under motion, and pixels that open up under
+//! the camera extrapolated one frame ahead); shade the frame's sample budget at the
+//! highest-priority pixels (jittered inside the pixel) and insert the results straight into
+//! the z-buffer, each replacing the point its pixel shows, else taking free capacity, else
+//! the oldest point's slot; then fill the holes, with the 3x3 weighted filter (4 centre, 2
+//! edge, 1 corner) where a neighbour has a point and the 7x7 prefilter where none has.
 //!
-//! Invariants: the cache holds at most `capacity` points; a point's colour is either a lookup
-//! of the snapshot its stamp names (diffuse) or a traced sample (view dependent), and a
-//! snapshot reaches every point on the image within [`RECOLOUR_FRAMES`] frames of its
-//! coming or of the point's showing (twice that after an eviction moved it); a z-buffer entry's copy of its point's colour and age is that
-//! point's as of this frame; nothing here knows of the solver beyond the [`Snapshot`].
-//! Given the same frames, cameras, snapshots and seed, the images are identical whatever
-//! the pool's size (the budget is chosen by histograms and a hash, samples use per-pixel
-//! streams, and the parallel passes write disjoint pixels).
+//! Invariants: the cache holds at most `capacity` points; a point's colour is either a
+//! lookup of the snapshot its stamp names (diffuse) or a traced sample (view dependent),
+//! and a snapshot reaches every point on the image within [`RECOLOUR_FRAMES`] frames of its
+//! coming or of the point's showing (twice that after an eviction moved it); a z-buffer
+//! entry's copy of its point's colour and age is that point's as of this frame; nothing
+//! here knows of the solver beyond the [`Snapshot`]. Given the same frames, cameras,
+//! snapshots and seed, the images are identical whatever the pool's size (the budget is
+//! chosen by histograms and a hash, samples use per-pixel streams, and the parallel passes
+//! write disjoint pixels).
 
 use crate::radiosity::Snapshot;
 use crate::render::full::{FirstHit, FullStats, Shader};
