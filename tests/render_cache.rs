@@ -23,6 +23,24 @@ fn prepared(scene: &Scene) -> (radcast::radiosity::Snapshot, Accel) {
     (s.snapshot(), Accel::build(scene))
 }
 
+/// The first snapshot of a draft solution of `scene` and its last, once solved, with the
+/// accelerator: a new snapshot arriving under a cache.
+fn first_and_last(
+    scene: &Scene,
+) -> (
+    radcast::radiosity::Snapshot,
+    radcast::radiosity::Snapshot,
+    Accel,
+) {
+    let mut solver = Solver::new(scene, Quality::Draft.params(scene)).expect("objects");
+    solver.step();
+    let first = solver.snapshot();
+    solver.solve(|_| {});
+    let last = solver.snapshot();
+    assert_ne!(first.epoch(), last.epoch());
+    (first, last, Accel::build(scene))
+}
+
 fn to_image(w: u32, px: &[radcast::Rgb]) -> Image {
     let rows = px.chunks(w as usize).map(|r| r.to_vec()).collect();
     Image::from_rows(w, rows)
@@ -282,13 +300,7 @@ fn a_moving_camera_tracks_direct_renders() {
 #[test]
 fn a_new_snapshot_reaches_every_point_within_eight_frames() {
     let scene = bundled("cornell");
-    let accel = Accel::build(&scene);
-    let mut solver = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
-    solver.step();
-    let first = solver.snapshot();
-    solver.solve(|_| {});
-    let last = solver.snapshot();
-    assert_ne!(first.epoch(), last.epoch());
+    let (first, last, accel) = first_and_last(&scene);
     let (w, h) = (64, 64);
     let rig = CameraRig::new(&scene.camera, w, h);
     let mut cache = RenderCache::new(w, h, 5);
@@ -325,12 +337,7 @@ fn a_new_snapshot_reaches_every_point_within_eight_frames() {
 #[test]
 fn points_out_of_view_take_a_new_snapshot_when_they_return() {
     let scene = bundled("cornell");
-    let accel = Accel::build(&scene);
-    let mut solver = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
-    solver.step();
-    let first = solver.snapshot();
-    solver.solve(|_| {});
-    let last = solver.snapshot();
+    let (first, last, accel) = first_and_last(&scene);
     let (w, h) = (64, 64);
     let rig = CameraRig::new(&scene.camera, w, h);
     let mut away = scene.camera.clone();
