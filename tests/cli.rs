@@ -531,6 +531,45 @@ fn stream_writes_identical_frames_when_deterministic() {
     assert!(e.contains("path.txt:2") && !e.contains("panicked"), "{e}");
 }
 
+/// The stats mark the frames the solver ran beside, and the summary gives their frame times
+/// apart: in lockstep the solver steps once a frame, so a frame is solving exactly when its
+/// snapshot is older than the last.
+#[test]
+fn stream_stats_mark_the_frames_while_the_solver_runs() {
+    let stats = tmp("solving.csv");
+    let o = draft_stream(
+        40,
+        (16, 8),
+        &["--deterministic", "--stats", stats.to_str().unwrap()],
+    );
+    let e = text(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    let rows = std::fs::read_to_string(&stats).unwrap();
+    let mut lines = rows.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (epoch, solving) = (col("epoch"), col("solving"));
+    let rows: Vec<(u64, bool)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[epoch].parse().unwrap(), f[solving] == "1")
+        })
+        .collect();
+    let last = rows.iter().map(|r| r.0).max().unwrap();
+    let ran = rows.iter().filter(|r| r.1).count();
+    assert!(
+        ran > 0 && ran < rows.len(),
+        "the draft solve ends within 40 frames: {rows:?}"
+    );
+    assert!(rows.iter().all(|&(ep, s)| s == (ep < last)), "{rows:?}");
+    assert!(
+        e.contains(&format!(
+            "{ran} frames while the solver ran, frame time median"
+        )),
+        "{e}"
+    );
+}
+
 /// `--frame-ms` fits the samples to a frame time: a target no frame can meet leaves the
 /// floor, a fifth of the budget, from the third frame on (the first two measure the
 /// passes and the samples); without a target, or with `--deterministic`, every frame

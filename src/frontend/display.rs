@@ -68,6 +68,9 @@ pub struct FrameRecord {
     pub display_ms: f64,
     /// The camera differs from the previous frame's.
     pub camera_changed: bool,
+    /// The solver had not converged when the frame took its snapshot: a frame with the
+    /// solver running beside it (in lockstep, one whose step did not finish the solve).
+    pub solving: bool,
     /// What the render cache did.
     #[serde(flatten)]
     pub cache: FrameStats,
@@ -195,6 +198,10 @@ impl Display<'_> {
             // The first solver iteration can take seconds (the Soda Shoppe): sleep, not spin.
             std::thread::sleep(std::time::Duration::from_millis(1));
         };
+        let solving = match self.lockstep {
+            Some(_) => !self.solved,
+            None => !self.solver_done.load(Ordering::Relaxed),
+        };
         // Timed from here: the solver's work (in lockstep) and the wait for its first
         // snapshot are not the display's.
         let t0 = Instant::now();
@@ -217,6 +224,7 @@ impl Display<'_> {
             time,
             display_ms,
             camera_changed,
+            solving,
             cache: st,
         });
         &self.records[frame as usize]
@@ -338,8 +346,10 @@ fn lower_priority() {
 }
 
 /// Frame-time quantiles (median, p95, p99) in ms, `None` without frames.
-pub fn frame_times(records: &[FrameRecord]) -> Option<(f64, f64, f64)> {
-    let mut ms: Vec<f64> = records.iter().map(|r| r.display_ms).collect();
+pub fn frame_times<'a>(
+    records: impl IntoIterator<Item = &'a FrameRecord>,
+) -> Option<(f64, f64, f64)> {
+    let mut ms: Vec<f64> = records.into_iter().map(|r| r.display_ms).collect();
     if ms.is_empty() {
         return None;
     }
@@ -386,6 +396,15 @@ pub fn finish(
             records.len()
         );
     }
+    // The frames the solver ran beside, apart: the display's rate while it competes for
+    // the cores (and, in a walk that starts with an empty cache, while the cache fills).
+    let solving = records.iter().filter(|r| r.solving);
+    if let Some((m, p95, p99)) = frame_times(solving.clone()) {
+        eprintln!(
+            "{who}: {} frames while the solver ran, frame time median {m:.1} ms, p95 {p95:.1}, p99 {p99:.1}",
+            solving.count()
+        );
+    }
     let (mut done, unreached) = latencies(records);
     let changes = done.len() + unreached;
     if changes > 0 {
@@ -410,13 +429,13 @@ fn write_stats(records: &[FrameRecord], p: &Path) -> Result<()> {
         serde_json::to_string_pretty(records)?
     } else {
         let mut s = String::from(
-            "frame,time,display_ms,camera_changed,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch,project_ms,cull_ms,priority_ms,shade_ms,insert_ms,fill_ms\n",
+            "frame,time,display_ms,camera_changed,points,projected,culled,filled,empty,requested,traced,fresh,recoloured,epoch,solving,project_ms,cull_ms,priority_ms,shade_ms,insert_ms,fill_ms\n",
         );
         for r in records {
             let c = &r.cache;
             let m = &c.ms;
             s += &format!(
-                "{},{},{:.3},{},{},{},{},{},{},{},{},{:.4},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
+                "{},{},{:.3},{},{},{},{},{},{},{},{},{:.4},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
                 r.frame,
                 r.time,
                 r.display_ms,
@@ -431,6 +450,7 @@ fn write_stats(records: &[FrameRecord], p: &Path) -> Result<()> {
                 c.fresh,
                 c.recoloured,
                 c.epoch,
+                r.solving as u8,
                 m.project,
                 m.cull,
                 m.priority,
