@@ -41,6 +41,14 @@ fn first_and_last(
     (first, last, Accel::build(scene))
 }
 
+/// Pixels that differ between two images by more than rounding.
+fn changed(a: &[radcast::Rgb], b: &[radcast::Rgb]) -> usize {
+    a.iter()
+        .zip(b)
+        .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-6)
+        .count()
+}
+
 fn to_image(w: u32, px: &[radcast::Rgb]) -> Image {
     let rows = px.chunks(w as usize).map(|r| r.to_vec()).collect();
     Image::from_rows(w, rows)
@@ -316,12 +324,6 @@ fn a_new_snapshot_reaches_every_point_within_eight_frames() {
         assert_eq!(st.traced, 0);
         images.push(cache.image().to_vec());
     }
-    let changed = |a: &[radcast::Rgb], b: &[radcast::Rgb]| {
-        a.iter()
-            .zip(b)
-            .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-6)
-            .count()
-    };
     let n = (w * h) as usize;
     // The final solution is brighter nearly everywhere (interreflections).
     assert!(changed(&before, &images[23]) > n / 2);
@@ -368,13 +370,7 @@ fn points_out_of_view_take_a_new_snapshot_when_they_return() {
             &settled[..],
             "the watching cache has settled"
         );
-        let d = looked_away
-            .image()
-            .iter()
-            .zip(&settled)
-            .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-6)
-            .count();
-        differ.push(d);
+        differ.push(changed(looked_away.image(), &settled));
     }
     let n = (w * h) as usize;
     // Back in view the points show the old solution, then the turn recolours them.
