@@ -489,7 +489,7 @@ impl RenderCache {
             self.predict_coverage(rig, next);
         }
         let histogram = self.prioritise(moving);
-        let pixels = self.choose(budget, &histogram);
+        let pixels = self.choose(budget, &histogram, moving);
         st.requested = pixels.len();
         st.ms.priority = lap();
         let samples = self.shade(&pixels, rig, next, shader);
@@ -1144,10 +1144,12 @@ impl RenderCache {
     }
 
     /// The `budget` highest-priority pixels, in pixel order, and whether each is sampled
-    /// from the predicted camera (a hole that is about to open). Priorities are ranked by
-    /// their levels' histogram; within the level where the budget ends, pixels are taken by
-    /// a per-frame hash, so that equal priorities spread over the image.
-    fn choose(&self, budget: usize, hist: &[usize]) -> Vec<(u32, bool)> {
+    /// from the predicted camera: a pixel showing a point where the camera one frame ahead
+    /// sees none (a hole about to open; `moving` says the prediction is this frame's).
+    /// Priorities are ranked by their levels' histogram; within the level where the budget
+    /// ends, pixels are taken by a per-frame hash, so that equal priorities spread over the
+    /// image.
+    fn choose(&self, budget: usize, hist: &[usize], moving: bool) -> Vec<(u32, bool)> {
         let budget = budget.min(self.level.len());
         if budget == 0 {
             return Vec::new();
@@ -1184,15 +1186,17 @@ impl RenderCache {
         }
         chosen.extend(ties[..need].iter().map(|&(_, k)| k));
         chosen.sort_unstable();
-        let predicted = level_of(PREDICTED);
+        // Read off the prediction itself, not the priority: a point old or view dependent
+        // enough to rank with the predicted holes was taken for one, shot from the next
+        // camera, and so never replaced; it kept its rank, and along the Cornell walk such
+        // points took the budget frame after frame.
+        let covered = &self.covered;
         chosen
             .into_iter()
             .map(|k| {
                 let k_ = k as usize;
-                (
-                    k,
-                    self.zbuf[k_].point != NONE && self.level[k_] >= predicted,
-                )
+                let opening = moving && !covered[k_].load(Ordering::Relaxed);
+                (k, self.zbuf[k_].point != NONE && opening)
             })
             .collect()
     }

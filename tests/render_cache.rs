@@ -381,6 +381,36 @@ fn points_out_of_view_take_a_new_snapshot_when_they_return() {
     );
 }
 
+/// A point old enough to rank with the holes about to open is still sampled from the
+/// current camera, and replaced where it is: with the camera moving but nothing opening (the
+/// next camera is this one), every sample at a pixel that shows a point takes that point's
+/// slot, so the cache grows only by what the samples at empty pixels find. (Ranked as a
+/// predicted hole, each was shot from the next camera, taken for a new point, and left the
+/// old one showing, at its rank.)
+#[test]
+fn old_points_are_replaced_in_place_under_a_moving_camera() {
+    use radcast::rendercache::MAX_AGE;
+    let scene = bundled("cornell");
+    let (snap, accel) = prepared(&scene);
+    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let (w, h) = (32, 32);
+    let rig = CameraRig::new(&scene.camera, w, h);
+    let mut cache = RenderCache::new(w, h, 3);
+    cache.frame(&rig, &rig, &snap, &shader, (w * h) as usize, false);
+    let full = cache.len();
+    assert!(full > (w * h) as usize * 9 / 10, "{full}");
+    // Ages past nine tenths of the maximum: the predicted holes' priority.
+    for _ in 0..MAX_AGE * 92 / 100 {
+        cache.frame(&rig, &rig, &snap, &shader, 0, false);
+    }
+    assert_eq!(cache.len(), full, "no point expired yet");
+    let st = cache.frame(&rig, &rig, &snap, &shader, 200, true);
+    assert_eq!(st.traced, 200);
+    let grown = cache.len() - full;
+    let empty = (w * h) as usize - st.projected;
+    assert!(grown <= empty, "{grown} new points, {empty} empty pixels");
+}
+
 /// Points that nothing replaces leave at the maximum age: with a budget far below the
 /// pixel count, the cache fills, then its first points expire together, and the counts of
 /// births that eviction and placement keep stay consistent (the debug build checks every
