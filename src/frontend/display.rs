@@ -390,21 +390,19 @@ pub fn finish(
     records: &[FrameRecord],
     stats: Option<&Path>,
 ) -> Result<()> {
-    if let Some((m, p95, p99)) = frame_times(records) {
-        eprintln!(
-            "{who}: {} frames {w}x{h}, frame time median {m:.1} ms, p95 {p95:.1}, p99 {p99:.1}",
-            records.len()
-        );
-    }
+    let report = |frames: Vec<&FrameRecord>, what: &str| {
+        if let Some((m, p95, p99)) = frame_times(frames.iter().copied()) {
+            eprintln!(
+                "{who}: {} {what}, frame time median {m:.1} ms, p95 {p95:.1}, p99 {p99:.1}",
+                frames.len()
+            );
+        }
+    };
+    report(records.iter().collect(), &format!("frames {w}x{h}"));
     // The frames the solver ran beside, apart: the display's rate while it competes for
     // the cores (and, in a walk that starts with an empty cache, while the cache fills).
-    let solving = records.iter().filter(|r| r.solving);
-    if let Some((m, p95, p99)) = frame_times(solving.clone()) {
-        eprintln!(
-            "{who}: {} frames while the solver ran, frame time median {m:.1} ms, p95 {p95:.1}, p99 {p99:.1}",
-            solving.count()
-        );
-    }
+    let solving = records.iter().filter(|r| r.solving).collect();
+    report(solving, "frames while the solver ran");
     let (mut done, unreached) = latencies(records);
     let changes = done.len() + unreached;
     if changes > 0 {
