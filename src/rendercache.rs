@@ -1226,7 +1226,14 @@ impl RenderCache {
                 }
                 (above, ties)
             })
-            .reduce(|| (Vec::new(), Vec::new()), append_pair)
+            .reduce(
+                || (Vec::new(), Vec::new()),
+                |(mut above, mut ties), (more_above, more_ties)| {
+                    above.extend(more_above);
+                    ties.extend(more_ties);
+                    (above, ties)
+                },
+            )
     }
 
     /// Shades one sample per chosen pixel, jittered to the pixel's next stratum, on the
@@ -1426,14 +1433,6 @@ impl Occupancy {
         }
         (wsum > 0.0).then(|| sum / wsum)
     }
-}
-
-/// Two pairs of lists, the second's appended to the first's: how the parallel passes that
-/// collect pixels or points join their chunks' lists in chunk order.
-fn append_pair<A, B>(mut a: (Vec<A>, Vec<B>), b: (Vec<A>, Vec<B>)) -> (Vec<A>, Vec<B>) {
-    a.0.extend(b.0);
-    a.1.extend(b.1);
-    a
 }
 
 fn hash(mut x: u64) -> u64 {
