@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod background;
 pub mod frontend;
 pub mod geometry;
 pub mod imaging;

@@ -134,14 +134,14 @@ pub fn run<R>(
             if opts.background_solver {
                 // The solver's parallel work runs on the global pool: every one of its
                 // threads, and the solver thread below, gives way to the display.
-                rayon::broadcast(|_| lower_priority());
+                rayon::broadcast(|_| crate::background::enter());
             }
             let background = opts.background_solver;
             let solver_thread = std::thread::Builder::new().name("solver".into());
             solver_thread
                 .spawn_scoped(sc, move || {
                     if background {
-                        lower_priority();
+                        crate::background::enter();
                     }
                     loop {
                         let finished = solver.step();
@@ -314,34 +314,6 @@ impl Pacer {
         if traced > 0 {
             self.per_sample = mean(self.per_sample, shade_ms / traced as f64);
         }
-    }
-}
-
-/// Puts the calling thread at the lowest scheduling priority: `SCHED_IDLE` on Linux, which
-/// runs only on a core no other thread wants, else nice 19. Nice 19 alone did not keep the
-/// solver off the display's cores: Linux's scheduler (EEVDF) lets a running thread finish
-/// its time slice before a waking thread of higher priority takes its core, so each of the
-/// display's parallel passes waited for the solver's slice to end on one of the two cores.
-/// Along the Cornell walk (640x480, `--frame-ms 16`, two rounds side by side) the first 60
-/// frames took a median of 18.5-20.2 ms at nice 19 and 15.3-17.1 ms at `SCHED_IDLE`; the
-/// solver then converges 1.6-1.8 times as many frames later, as it no longer takes time
-/// from the display. Failing costs only the display's rate, so it is reported, not fatal.
-fn lower_priority() {
-    #[cfg(target_os = "linux")]
-    {
-        use thread_priority::unix::{
-            set_thread_priority_and_policy, thread_native_id, NormalThreadSchedulePolicy,
-            ThreadSchedulePolicy,
-        };
-        let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
-        let id = thread_native_id();
-        if set_thread_priority_and_policy(id, thread_priority::ThreadPriority::Min, idle).is_ok() {
-            return;
-        }
-    }
-    use thread_priority::{set_current_thread_priority, ThreadPriority};
-    if let Err(e) = set_current_thread_priority(ThreadPriority::Min) {
-        eprintln!("radcast: the solver runs at normal priority ({e:?})");
     }
 }
 

@@ -26,7 +26,10 @@
 //! form factor and visibility computed) before any gather reads it; node indices are
 //! assigned in link order, serially, so results do not depend on the thread count.
 //!
-//! The solver knows nothing of pixels: what leaves it is a [`Snapshot`].
+//! The solver knows nothing of pixels: what leaves it is a [`Snapshot`]. Its long loops (and
+//! those of the particles, snapshots and reconstruction) call [`crate::background::point`],
+//! which yields the core now and then when the solver runs behind an interactive display,
+//! and does nothing otherwise.
 
 use super::hierarchy::{cluster_sides, Hierarchy, Kind, NodeId, Split};
 use super::links::{collect_blockers, Link, LinkKind};
@@ -731,6 +734,7 @@ impl<'a> Solver<'a> {
     }
 
     fn decide(&self, l: &Link, eps_abs: f32) -> Decision {
+        crate::background::point();
         let splittable = |id: NodeId| self.splittable[id.index()];
         if l.recv == l.src {
             if self.h.node(l.recv).is_cluster() {
@@ -836,6 +840,7 @@ impl<'a> Solver<'a> {
 
     /// Gives a node children (elements are subdivided lazily), inheriting its radiosity.
     fn subdivide(&mut self, id: NodeId) {
+        crate::background::point();
         self.h.subdivide(self.scene, id);
         let n = self.h.len();
         let b = self.b[id.index()];
@@ -869,6 +874,7 @@ impl<'a> Solver<'a> {
     }
 
     fn children_links(&self, l: &Link, d: Decision) -> Vec<Link> {
+        crate::background::point();
         let mut pairs = Vec::new();
         match d {
             Decision::SplitRecv => pairs.extend(self.h.node(l.recv).children().map(|c| (c, l.src))),
@@ -960,6 +966,7 @@ impl<'a> Solver<'a> {
                 || (Vec::new(), Vec::new()),
                 |scratch, l| {
                     let [pr, ps] = l.policy;
+                    crate::background::point();
                     let vis = (!l.blockers.is_empty()).then(|| {
                         LinkVisibility::new(
                             &l.blockers,
@@ -1020,6 +1027,7 @@ impl<'a> Solver<'a> {
         (0..self.h.len())
             .into_par_iter()
             .map(|n| {
+                crate::background::point();
                 let mut acc = Linear::ZERO;
                 let mut dacc = Directional::ZERO;
                 let recv_cluster = h.nodes()[n].is_cluster();
@@ -1061,6 +1069,7 @@ impl<'a> Solver<'a> {
         leaf: &mut [[Rgb; 2]],
     ) {
         for i in 0..self.h.len() {
+            crate::background::point();
             let node = &self.h.nodes()[i];
             let (mut lin, mut dir) = match node.parent {
                 None => (Linear::ZERO, Directional::ZERO),
@@ -1285,6 +1294,7 @@ impl<'a> Solver<'a> {
                 .enumerate()
                 .flat_map(|(o, list)| list.iter().map(move |p| (o, p)))
             {
+                crate::background::point();
                 let id = if p.node != UNPLACED {
                     NodeId(p.node)
                 } else {
@@ -1323,6 +1333,7 @@ impl<'a> Solver<'a> {
     /// A link's flux onto its receiver's non-diffuse surfaces by the gather (luminance W): the
     /// irradiance its form factors give, times the non-diffuse area. 0 for other receivers.
     fn link_flux(&self, parts: &Particles, l: &Link) -> f32 {
+        crate::background::point();
         let area = parts.nd_area(&self.h, l.recv);
         if area <= 0.0 {
             return 0.0;
@@ -1347,6 +1358,7 @@ impl<'a> Solver<'a> {
         let area = node.area;
         let (mut total, mut sq) = (0.0f64, 0.0f64);
         for p in parts.iter() {
+            crate::background::point();
             let l = luminance(p.power) as f64;
             total += l;
             sq += l * l;
