@@ -7,13 +7,14 @@
 //! run a `SCHED_IDLE` thread; that thread then keeps the core until the next tick (4 ms at
 //! the 250 Hz this machine's kernel runs), since a yielding thread that becomes ready again
 //! is no wakeup that would preempt it. Meanwhile the display's next parallel pass goes
-//! without that worker. So a background thread calls [`point`] in its loops, and every
-//! [`YIELD_EVERY`] of work it yields the core to whoever waits (a call that returns at
-//! once when nobody does).
+//! without that worker. So a background thread calls [`yield_point`] in its loops, and
+//! every [`YIELD_EVERY`] of work it yields the core to whoever waits (a call that returns
+//! at once when nobody does).
 //!
-//! Invariant: [`point`] does nothing on a thread that has not called [`enter`], beyond a
-//! thread-local countdown, so the solver's loops cost the same in `solve`, `render` and a
-//! foreground solver.
+//! Invariant: on a thread that has not called [`enter`], [`yield_point`] reads one
+//! thread-local and returns; it never changes what its caller computes. (The points cost
+//! the foreground `solve` of cornell-glass 0.7% more instructions, no time that shows.)
+//! Entering is for good: a thread, or a pool broadcast into, stays in the background.
 
 use std::cell::Cell;
 use std::panic::Location;
@@ -26,19 +27,25 @@ use std::time::{Duration, Instant};
 /// nothing beside it.
 pub const YIELD_EVERY: Duration = Duration::from_micros(50);
 
-/// The most calls of [`point`] between two readings of the clock.
+/// The most calls of [`yield_point`] between two readings of the clock.
 const MAX_STRIDE: u32 = 1 << 16;
 
-/// Per thread: calls left until the clock is read, the count between readings (adapted
-/// so that the clock is read a few times per [`YIELD_EVERY`] whatever a loop's step
-/// costs), the yield point counted, the last reading and the last yield (`None` outside
-/// the background).
+/// A background thread's clock: its last reading and its last yield.
+#[derive(Clone, Copy)]
+struct Clock {
+    read: Instant,
+    yielded: Instant,
+}
+
+/// Per thread: the calls left until the clock is read, the count between readings (one per
+/// thread, adapted so that the clock is read a few times per [`YIELD_EVERY`] whatever a
+/// loop's step costs, and back to 1 whenever the calls come from another site), the site
+/// counted, and the clock (`None` outside the background).
 struct Yielder {
     left: Cell<u32>,
     stride: Cell<u32>,
     site: Cell<Option<&'static Location<'static>>>,
-    last_read: Cell<Option<Instant>>,
-    last_yield: Cell<Option<Instant>>,
+    clock: Cell<Option<Clock>>,
 }
 
 thread_local! {
@@ -47,80 +54,86 @@ thread_local! {
             left: Cell::new(0),
             stride: Cell::new(1),
             site: Cell::new(None),
-            last_read: Cell::new(None),
-            last_yield: Cell::new(None),
+            clock: Cell::new(None),
         }
     };
 }
 
-/// Moves the calling thread into the background: the lowest scheduling priority, and
-/// [`point`] yields on it from now on.
+/// Moves the calling thread into the background for good: the lowest scheduling priority,
+/// and [`yield_point`] yields on it from now on.
 pub fn enter() {
     lower_priority();
+    let now = Instant::now();
     YIELDER.with(|y| {
-        let now = Instant::now();
-        y.last_read.set(Some(now));
-        y.last_yield.set(Some(now));
+        y.clock.set(Some(Clock {
+            read: now,
+            yielded: now,
+        }));
         y.stride.set(1);
         y.left.set(1);
     });
 }
 
 /// A yield point: on a background thread, yields the core once [`YIELD_EVERY`] has passed
-/// since the last yield. Cheap enough for a loop's every step (a countdown; the clock is
-/// read every few microseconds). Each call site keeps its own pace: the stride starts
-/// again when the points reached come from another site.
+/// since the last yield. Cheap enough for a loop's every step: a countdown, with the clock
+/// read every 6-25 us of the loop's work. A call from another site than the last restarts
+/// the countdown at 1, so that a loop of costly steps after one of cheap steps does not go
+/// the cheap loop's stride without a look at the clock (along the Cornell solve, 20 ms
+/// after a loop of form factors).
 #[inline]
 #[track_caller]
-pub fn point() {
+pub fn yield_point() {
     let site = Location::caller();
     YIELDER.with(|y| {
-        let Some(read) = y.last_read.get() else {
+        let Some(clock) = y.clock.get() else {
             return;
         };
         let left = y.left.get();
-        // The countdown is the site's: a loop of cheap steps raises the stride, and the
-        // next loop, of costly steps, would otherwise go that many steps without a look at
-        // the clock (20 ms after a loop of form factors along the Cornell solve).
         if left > 1 && y.site.get().is_some_and(|s| std::ptr::eq(s, site)) {
             y.left.set(left - 1);
         } else {
-            y.check(site, read);
+            y.check(site, clock);
         }
     });
 }
 
 impl Yielder {
     #[cold]
-    fn check(&self, site: &'static Location<'static>, read: Instant) {
+    fn check(&self, site: &'static Location<'static>, clock: Clock) {
         if !self.site.get().is_some_and(|s| std::ptr::eq(s, site)) {
             self.site.set(Some(site));
             self.stride.set(1);
         }
         let now = Instant::now();
-        let yielded = self.last_yield.get().unwrap_or(read);
-        let stride = next_stride(self.stride.get(), now - read);
+        let stride = next_stride(self.stride.get(), now.saturating_duration_since(clock.read));
         self.stride.set(stride);
         self.left.set(stride);
-        if now - yielded >= YIELD_EVERY {
-            std::thread::yield_now();
-            let after = Instant::now();
-            self.last_yield.set(Some(after));
-            self.last_read.set(Some(after));
-        } else {
-            self.last_read.set(Some(now));
-        }
+        self.clock.set(Some(
+            if now.saturating_duration_since(clock.yielded) >= YIELD_EVERY {
+                std::thread::yield_now();
+                let after = Instant::now();
+                Clock {
+                    read: after,
+                    yielded: after,
+                }
+            } else {
+                Clock { read: now, ..clock }
+            },
+        ));
     }
 }
 
 /// The calls between two readings of the clock, after `gap` passed over the last `stride`
-/// calls: aims at a few readings per [`YIELD_EVERY`], so that a loop of 50 ns steps reads
-/// the clock every hundred or so, and one of 20 us steps at every step.
+/// calls: aims at a reading every 6-25 us, so that a loop of 50 ns steps reads the clock
+/// every hundred or so, and one of 20 us steps at every step. Steps turning costlier at one
+/// site (links with blockers after links without) rescale it at once from the gap, not by
+/// halves, which would go on for a geometric series of gaps.
 fn next_stride(stride: u32, gap: Duration) -> u32 {
     if gap < YIELD_EVERY / 8 {
         (stride * 2).min(MAX_STRIDE)
     } else if gap > YIELD_EVERY / 2 {
-        (stride / 2).max(1)
+        let scaled = stride as u128 * (YIELD_EVERY / 4).as_nanos() / gap.as_nanos();
+        (scaled as u32).max(1)
     } else {
         stride
     }
@@ -158,13 +171,15 @@ fn lower_priority() {
 mod tests {
     use super::*;
 
-    /// Runs `f` on a fresh thread, with the given last yield (background) or none.
+    /// Runs `f` on a fresh thread, in the background with the given last yield (without
+    /// touching the scheduling priority), or outside it.
     fn on_thread(last_yield: Option<Instant>, f: impl FnOnce() + Send + 'static) {
         std::thread::spawn(move || {
             YIELDER.with(|y| {
-                y.last_read.set(last_yield);
-                y.last_yield.set(last_yield);
-                y.left.set(0);
+                y.clock.set(last_yield.map(|t| Clock {
+                    read: Instant::now(),
+                    yielded: t,
+                }));
             });
             f();
         })
@@ -172,14 +187,18 @@ mod tests {
         .unwrap();
     }
 
+    fn last_yield() -> Instant {
+        YIELDER.with(|y| y.clock.get()).unwrap().yielded
+    }
+
     #[test]
     fn points_outside_the_background_never_read_the_clock() {
         on_thread(None, || {
             for _ in 0..1000 {
-                point();
+                yield_point();
             }
             YIELDER.with(|y| {
-                assert!(y.last_read.get().is_none());
+                assert!(y.clock.get().is_none());
                 assert!(y.site.get().is_none());
             });
         });
@@ -189,36 +208,42 @@ mod tests {
     fn a_point_yields_once_the_interval_has_passed_and_not_before() {
         let long_ago = Instant::now() - 2 * YIELD_EVERY;
         on_thread(Some(long_ago), move || {
-            point();
-            let y = YIELDER.with(|y| y.last_yield.get()).unwrap();
-            assert!(y > long_ago, "no yield after twice the interval");
+            yield_point();
+            assert!(last_yield() > long_ago, "no yield after twice the interval");
         });
         // A last yield in the future: whatever the machine's delays, none is due.
         let later = Instant::now() + Duration::from_secs(3600);
         on_thread(Some(later), move || {
             for _ in 0..100_000 {
-                point();
+                yield_point();
             }
-            assert_eq!(YIELDER.with(|y| y.last_yield.get()), Some(later));
+            assert_eq!(last_yield(), later);
         });
     }
 
     #[test]
     fn a_new_site_reads_the_clock_at_its_first_point() {
         on_thread(Some(Instant::now()), || {
-            // Cheap steps: the stride grows well past one.
-            for _ in 0..100_000 {
-                point();
-            }
-            assert!(YIELDER.with(|y| y.stride.get()) > 1);
+            yield_point();
+            // As after a loop of cheap steps: a long countdown left at the last site.
+            YIELDER.with(|y| {
+                y.stride.set(4096);
+                y.left.set(4096);
+            });
             let long_ago = Instant::now() - 2 * YIELD_EVERY;
-            YIELDER.with(|y| y.last_yield.set(Some(long_ago)));
-            point();
-            let y = YIELDER.with(|y| y.last_yield.get()).unwrap();
+            YIELDER.with(|y| {
+                let c = y.clock.get().unwrap();
+                y.clock.set(Some(Clock {
+                    yielded: long_ago,
+                    ..c
+                }));
+            });
+            yield_point();
             assert!(
-                y > long_ago,
+                last_yield() > long_ago,
                 "a costly loop after a cheap one waited out the stride"
             );
+            assert!(YIELDER.with(|y| y.stride.get()) <= 2);
         });
     }
 
@@ -230,11 +255,11 @@ mod tests {
             s = next_stride(s, YIELD_EVERY / 100);
         }
         assert_eq!(s, MAX_STRIDE);
-        // Steps longer than half the interval: back down to every step.
-        for _ in 0..40 {
-            s = next_stride(s, YIELD_EVERY);
-        }
-        assert_eq!(s, 1);
+        // Steps turning a hundred times dearer: rescaled in one reading to a reading per
+        // quarter interval, not halved for seven.
+        let s = next_stride(1024, YIELD_EVERY * 2);
+        assert_eq!(s, 128);
+        assert_eq!(next_stride(4, YIELD_EVERY * 100), 1);
         // In between it holds.
         assert_eq!(next_stride(64, YIELD_EVERY / 4), 64);
     }

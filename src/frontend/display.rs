@@ -5,14 +5,14 @@
 //! [`SnapshotSlot`] (latest wins; neither side waits for the other), using the global rayon
 //! pool (`--threads`); the display thread runs the render cache frame by frame on a pool of
 //! its own (`--display-threads`). With `background_solver` (the window's default) the
-//! solver's threads run at the lowest scheduling priority and the display's pool has every
-//! core: the display takes the cores it needs when it needs them and the solver the rest,
-//! so a frame never waits for the solver. On this 2-core machine the display's passes run
-//! on both cores and the solver gets the sequential parts, the presentation and the pauses
-//! between frames. In the window on the Soda Shoppe at 640x480 a frame takes 23 ms, 29.5
-//! with the solver at nice 19 (which let it keep a core through the display's passes, see
-//! `lower_priority`), and the solver's 20th snapshot comes 4.1 s after the first frame
-//! instead of 3.1 s (measured side by side). Without it (`stream`'s default, one display
+//! solver's threads run in the background ([`crate::background`]: the lowest scheduling
+//! priority, and a yield every 50 us of work) and the display's pool has every core: the
+//! display takes the cores it needs when it needs them and the solver the rest, so a frame
+//! never waits for the solver. On this 2-core machine the display's passes run on both
+//! cores and the solver gets the sequential parts, the presentation and the pauses between
+//! frames. Along the Soda Shoppe's walk at 640x480 (`stream`, the whole budget) a frame
+//! takes 31-34 ms, 44-46 with a solver that did not yield, and the solver's 20th snapshot
+//! comes after 6.5-7.1 s of frames instead of 5.4-6.5 (measured side by side). Without it (`stream`'s default, one display
 //! thread) each side has a core, and the solution advances as much per frame as it can;
 //! once the solver has converged the display moves to a pool of all cores. The frames do
 //! not depend on the pool's size. With `deterministic` the solver instead takes one step
