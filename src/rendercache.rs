@@ -15,7 +15,7 @@
 //!
 //! Invariants: the cache holds at most `capacity` points; a point's colour is either a
 //! lookup of the snapshot its stamp names (diffuse) or a traced sample (view dependent),
-//! and a snapshot reaches every point on the image within [`RECOLOUR_FRAMES`] frames of its
+//! and a snapshot reaches every point on the image within `RECOLOUR_FRAMES` frames of its
 //! coming or of the point's showing (twice that after an eviction moved it); a z-buffer
 //! entry's copy of its point's colour and age is that point's as of this frame; nothing
 //! here knows of the solver beyond the [`Snapshot`]. Given the same frames, cameras,
@@ -119,9 +119,9 @@ pub enum Stage {
 /// array per axis, so that the projection runs in vector registers) and a 20-byte record of
 /// colour, birth and view dependence, not the first hits (36 bytes), which only recolouring
 /// needs. A point's age is the frames since its birth on the cache's clock
-/// ([`RenderCache::now`]), so aging costs no pass; the points born in each of the last
+/// (`RenderCache::now`), so aging costs no pass; the points born in each of the last
 /// [`MAX_AGE`] frames are counted, so eviction scans the points only in a frame where some
-/// expire, and [`RenderCache::place`] finds the oldest without a scan of ages.
+/// expire, and `RenderCache::place` finds the oldest without a scan of ages.
 pub struct RenderCache {
     width: u32,
     height: u32,

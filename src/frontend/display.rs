@@ -12,9 +12,10 @@
 //! cores and the solver gets the sequential parts, the presentation and the pauses between
 //! frames. Along the Soda Shoppe's walk at 640x480 (`stream`, the whole budget) a frame
 //! takes 31-34 ms, 44-46 with a solver that did not yield, and the solver's 20th snapshot
-//! comes after 6.5-7.1 s of frames instead of 5.4-6.5 (measured side by side). Without it (`stream`'s default, one display
-//! thread) each side has a core, and the solution advances as much per frame as it can;
-//! once the solver has converged the display moves to a pool of all cores. The frames do
+//! comes after 6.5-7.1 s of frames instead of 5.4-6.5 (measured side by side). Without it
+//! (`stream`'s default, one display thread) each side has a core, and the solution
+//! advances as much per frame as it can; once the solver has converged the display moves
+//! to a pool of all cores. The frames do
 //! not depend on the pool's size. With `deterministic` the solver instead takes one step
 //! per frame on the display thread, so that fixed seeds and budgets give the same frames
 //! every time. The display sees the solver only through the snapshots.

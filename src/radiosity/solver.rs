@@ -26,10 +26,10 @@
 //! form factor and visibility computed) before any gather reads it; node indices are
 //! assigned in link order, serially, so results do not depend on the thread count.
 //!
-//! The solver knows nothing of pixels: what leaves it is a [`Snapshot`]. Its long loops (and
-//! those of the particles, snapshots and reconstruction) call [`crate::background::yield_point`],
-//! which yields the core now and then when the solver runs behind an interactive display,
-//! and does nothing otherwise.
+//! The solver knows nothing of pixels: what leaves it is a [`Snapshot`]. Its long loops
+//! (and those of the particles, snapshots and reconstruction) call
+//! [`crate::background::yield_point`], which yields the core now and then when the solver
+//! runs behind an interactive display, and does nothing otherwise.
 
 use super::hierarchy::{cluster_sides, Hierarchy, Kind, NodeId, Split};
 use super::links::{collect_blockers, Link, LinkKind};
@@ -965,8 +965,8 @@ impl<'a> Solver<'a> {
             .map_init(
                 || (Vec::new(), Vec::new()),
                 |scratch, l| {
-                    let [pr, ps] = l.policy;
                     crate::background::yield_point();
+                    let [pr, ps] = l.policy;
                     let vis = (!l.blockers.is_empty()).then(|| {
                         LinkVisibility::new(
                             &l.blockers,
