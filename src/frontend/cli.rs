@@ -168,8 +168,8 @@ pub enum Command {
 /// The scheduling priority of the solver's threads in `stream` and `view`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SolverPriority {
-    /// The lowest (`SCHED_IDLE` on Linux, else nice 19): the solver takes what the
-    /// display leaves.
+    /// The lowest (`SCHED_IDLE` on Linux, else nice 19), yielding the core every 50 us of
+    /// work: the solver takes what the display leaves.
     Low,
     /// The display's.
     Normal,
