@@ -78,8 +78,8 @@ pub fn enter() {
 /// since the last yield. Cheap enough for a loop's every step: a countdown, with the clock
 /// read every 6-25 us of the loop's work. A call from another site than the last restarts
 /// the countdown at 1, so that a loop of costly steps after one of cheap steps does not go
-/// the cheap loop's stride without a look at the clock (along the Cornell solve, 20 ms
-/// after a loop of form factors).
+/// the cheap loop's stride without a look at the clock (along the Cornell solve, the form
+/// factors after the refinement's cheap decisions went 20 ms between readings).
 #[inline]
 #[track_caller]
 pub fn yield_point() {

@@ -15,10 +15,10 @@
 //! comes after 6.5-7.1 s of frames instead of 5.4-6.5 (measured side by side). Without it
 //! (`stream`'s default, one display thread) each side has a core, and the solution
 //! advances as much per frame as it can; once the solver has converged the display moves
-//! to a pool of all cores. The frames do
-//! not depend on the pool's size. With `deterministic` the solver instead takes one step
-//! per frame on the display thread, so that fixed seeds and budgets give the same frames
-//! every time. The display sees the solver only through the snapshots.
+//! to a pool of all cores. The frames do not depend on the pool's size. With
+//! `deterministic` the solver instead takes one step per frame on the display thread, so
+//! that fixed seeds and budgets give the same frames every time. The display sees the
+//! solver only through the snapshots.
 
 use crate::accel::Accel;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
