@@ -572,11 +572,12 @@ fn stream_stats_mark_the_frames_while_the_solver_runs() {
 
 /// `--frame-ms` fits the samples to a frame time: a target no frame can meet leaves the
 /// floor, a fifth of the budget, from the third frame on (the first two measure the
-/// passes and the samples); without a target, or with `--deterministic`, every frame
-/// shades the whole budget; a target that is not a positive number is an error.
+/// passes and the samples), and the summary says the target left no room; without a
+/// target, or with `--deterministic`, every frame shades the whole budget; a target that
+/// is not a positive number is an error.
 #[test]
 fn stream_fits_its_samples_to_a_frame_time() {
-    let requested = |extra: &[&str]| -> Vec<usize> {
+    let run = |extra: &[&str]| -> (Vec<usize>, String) {
         let stats = tmp(&format!("paced-{}.csv", extra.len()));
         let mut args = vec!["--budget", "0.5", "--stats", stats.to_str().unwrap()];
         args.extend(extra);
@@ -590,13 +591,23 @@ fn stream_fits_its_samples_to_a_frame_time() {
             .split(',')
             .position(|c| c == "requested")
             .expect("a requested column");
-        lines
+        let requested = lines
             .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
-            .collect()
+            .collect();
+        (requested, text(&o.stderr))
     };
+    let requested = |extra: &[&str]| run(extra).0;
     // 40 x 25 pixels, half of them a frame: 500 samples, the floor 100.
-    assert_eq!(requested(&[]), vec![500; 5]);
-    assert_eq!(requested(&["--frame-ms", "0.0001"])[2..], [100; 3]);
+    let (whole, e) = run(&[]);
+    assert_eq!(whole, vec![500; 5]);
+    assert!(!e.contains("paced to"), "{e}");
+    let (paced, e) = run(&["--frame-ms", "0.0001"]);
+    assert_eq!(paced[2..], [100; 3]);
+    assert!(
+        e.contains("paced to 0.0001 ms: 100 samples a frame (median; 100 to 500)")
+            && e.contains(" of 5 frames at the fewest samples"),
+        "{e}"
+    );
     assert_eq!(
         requested(&["--frame-ms", "0.0001", "--deterministic"]),
         vec![500; 5]

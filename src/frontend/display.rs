@@ -168,10 +168,7 @@ pub fn run<R>(
             idle_pool,
             solver_done: &solver_done,
             cache: RenderCache::new(w, h, opts.seed),
-            pacer: Pacer::new(
-                ((w * h) as f32 * opts.budget).round().max(1.0) as usize,
-                opts.frame_ms.filter(|_| !opts.deterministic),
-            ),
+            pacer: Pacer::of_session(opts),
             prev: None,
             records: Vec::new(),
         };
@@ -291,6 +288,20 @@ impl Pacer {
         }
     }
 
+    /// The pacer of a display session with these settings (none aims with `deterministic`).
+    pub fn of_session(opts: &DisplayOptions) -> Self {
+        let (w, h) = opts.size;
+        Pacer::new(
+            ((w * h) as f32 * opts.budget).round().max(1.0) as usize,
+            opts.frame_ms.filter(|_| !opts.deterministic),
+        )
+    }
+
+    /// The fewest samples a paced frame shades ([`MIN_BUDGET_SHARE`] of the budget).
+    pub fn floor(&self) -> usize {
+        (self.max as f64 * MIN_BUDGET_SHARE).ceil() as usize
+    }
+
     /// The samples for the next frame: the whole budget without a target, or until a frame
     /// with samples has been measured.
     pub fn budget(&self) -> usize {
@@ -299,9 +310,8 @@ impl Pacer {
         else {
             return self.max;
         };
-        let least = (self.max as f64 * MIN_BUDGET_SHARE).ceil();
         let fits = (target - passes) / cost.max(1e-9);
-        fits.clamp(least, self.max as f64) as usize
+        fits.clamp(self.floor() as f64, self.max as f64) as usize
     }
 
     /// Takes in a frame: its display time, the part spent shading, and the samples shaded.
@@ -331,6 +341,45 @@ pub fn frame_times<'a>(
     Some((q(0.5), q(0.95), q(0.99)))
 }
 
+/// How a paced session went, for its summary: the samples the frames shaded and the time
+/// their other passes took (medians), and, when most frames shaded the floor, that the
+/// target was out of reach. `None` without a target.
+pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
+    let target = pacer.target_ms?;
+    if records.is_empty() {
+        return None;
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let samples = median(records.iter().map(|r| r.cache.requested as f64).collect());
+    let passes = median(
+        records
+            .iter()
+            .map(|r| (r.display_ms - r.cache.ms.shade).max(0.0))
+            .collect(),
+    );
+    let floor = pacer.floor();
+    let at_floor = records
+        .iter()
+        .filter(|r| r.cache.requested <= floor)
+        .count();
+    let mut line = format!(
+        "paced to {} ms: {samples:.0} samples a frame (median; {floor} to {}), {passes:.1} ms a frame without its shading",
+        // The option is read as an f32: printed as one, 0.1 reads 0.1.
+        target as f32,
+        pacer.max
+    );
+    if 2 * at_floor > records.len() {
+        line += &format!(
+            "; {at_floor} of {} frames at the fewest samples: the other passes alone take longer than the target at this size on this machine (a smaller image or a longer --frame-ms leaves room for samples)",
+            records.len()
+        );
+    }
+    Some(line)
+}
+
 /// Latency from each camera change to the frame where 95% of the pixels show fresh points,
 /// in frames and ms (the first frame after a change always shows it: every frame
 /// reprojects with the current camera); and the count of changes overtaken by the next
@@ -355,14 +404,15 @@ pub fn latencies(records: &[FrameRecord]) -> (Vec<(u32, f64)>, usize) {
     (done, overtaken + pending.is_some() as usize)
 }
 
-/// Prints the summary of a session (`who` names the command) and writes the records to
-/// `stats` (.json, else CSV).
+/// Prints the summary of a session (`who` names the command, `opts` its settings) and
+/// writes the records to `stats` (.json, else CSV).
 pub fn finish(
     who: &str,
-    (w, h): (u32, u32),
+    opts: &DisplayOptions,
     records: &[FrameRecord],
     stats: Option<&Path>,
 ) -> Result<()> {
+    let (w, h) = opts.size;
     let report = |frames: Vec<&FrameRecord>, what: &str| {
         if let Some((m, p95, p99)) = frame_times(frames.iter().copied()) {
             eprintln!(
@@ -376,6 +426,9 @@ pub fn finish(
     // the cores (and, in a walk that starts with an empty cache, while the cache fills).
     let solving = records.iter().filter(|r| r.solving).collect();
     report(solving, "frames while the solver ran");
+    if let Some(line) = pacing(records, &Pacer::of_session(opts)) {
+        eprintln!("{who}: {line}");
+    }
     let (mut done, unreached) = latencies(records);
     let changes = done.len() + unreached;
     if changes > 0 {
@@ -385,7 +438,8 @@ pub fn finish(
             "{who}: {changes} camera changes: first updated frame after 1 frame; 95% fresh reached after {} of them{}",
             done.len(),
             median.map_or(String::new(), |(f, ms)| format!(
-                " (median {f} frames, {ms:.0} ms)"
+                " (median {f} frame{}, {ms:.0} ms)",
+                if f == 1 { "" } else { "s" }
             ))
         );
     }
@@ -491,6 +545,58 @@ mod tests {
         // No target: always the budget, whatever the frames cost.
         let mut p = Pacer::new(15_000, None);
         assert!(feed(&mut p, 30.0, 0.01, 10).iter().all(|&n| n == 15_000));
+    }
+
+    /// A frame that shaded `samples` in `shade` of its `display` ms.
+    fn paced_frame(display: f64, shade: f64, samples: usize) -> FrameRecord {
+        let mut cache = FrameStats {
+            requested: samples,
+            traced: samples,
+            ..Default::default()
+        };
+        cache.ms.shade = shade;
+        FrameRecord {
+            frame: 0,
+            time: 0.0,
+            display_ms: display,
+            camera_changed: false,
+            solving: true,
+            cache,
+        }
+    }
+
+    #[test]
+    fn the_summary_says_when_the_target_leaves_the_samples_no_room() {
+        let pacer = Pacer::new(15_000, Some(16.0));
+        assert_eq!(pacer.floor(), 3_000);
+        // Passes of 18-20 ms: the floor in 3 frames of 4 (the upper median of 18, 19, 20, 20).
+        let slow: Vec<_> = [(21.0, 2.0, 3_000), (22.0, 2.0, 3_000), (20.0, 2.0, 3_000)]
+            .into_iter()
+            .chain([(30.0, 10.0, 15_000)])
+            .map(|(d, s, n)| paced_frame(d, s, n))
+            .collect();
+        let line = pacing(&slow, &pacer).unwrap();
+        assert!(
+            line.starts_with(
+                "paced to 16 ms: 3000 samples a frame (median; 3000 to 15000), 20.0 ms"
+            ),
+            "{line}"
+        );
+        assert!(
+            line.contains("3 of 4 frames at the fewest samples"),
+            "{line}"
+        );
+        // Room to spare: no such clause.
+        let fast: Vec<_> = (0..4).map(|_| paced_frame(15.0, 7.0, 8_000)).collect();
+        let line = pacing(&fast, &pacer).unwrap();
+        assert!(
+            line.contains("8000 samples a frame") && line.contains("8.0 ms"),
+            "{line}"
+        );
+        assert!(!line.contains("fewest"), "{line}");
+        // Without a target, or without frames: nothing to say.
+        assert_eq!(pacing(&fast, &Pacer::new(15_000, None)), None);
+        assert_eq!(pacing(&[], &pacer), None);
     }
 
     #[test]

@@ -207,5 +207,5 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
         }
         Ok(d.records().to_vec())
     })?;
-    display::finish("stream", (w, h), &records, a.stats.as_deref())
+    display::finish("stream", &a.display, &records, a.stats.as_deref())
 }

@@ -266,7 +266,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
         }
         Ok(d.records().to_vec())
     })?;
-    display::finish("view", (w, h), &records, a.stats.as_deref())
+    display::finish("view", &a.display, &records, a.stats.as_deref())
 }
 
 fn take_dir(out: &Path, index: u32) -> PathBuf {
