@@ -157,13 +157,21 @@ pub struct RenderCache {
     /// Per pixel: the point shown and what the later passes read of it (so that they read
     /// the z-buffer in order, not the points at random).
     zbuf: Vec<Shown>,
+    /// Per pixel: the colour of the point shown (left over where none is), apart from the
+    /// rest of the entry: the priority reads the entries of every pixel and no colour, and
+    /// along the Cornell walk the 12 bytes of colour in each entry were 3.6 MB of its 6.1 MB
+    /// read a frame.
+    zcolor: Vec<Rgb>,
     image: Vec<Rgb>,
     /// Per pixel: its priority's level (of [`PRIORITY_LEVELS`]).
     level: Vec<u16>,
     /// Per pixel: samples taken there so far (picks the next stratum).
     visits: Vec<u32>,
-    /// Per pixel: the frame of its last sample ([`NEVER`] if none).
-    sampled_at: Vec<u64>,
+    /// Per pixel: the frame of its last sample, modulo 2^32 ([`NEVER`] if none): 4 bytes,
+    /// as the priority and the hole filling read it at every empty pixel, half the image
+    /// along the Cornell walk (a frame sampled at a tick equal to [`NEVER`], once in 2^32,
+    /// reads as never sampled).
+    sampled_at: Vec<u32>,
     /// Per pixel: the sum and count of the samples shaded there since the view and the
     /// snapshot last changed. A still view shows their mean, which converges to the final
     /// render (the same 4 x 4 strata); any change starts it again.
@@ -239,12 +247,11 @@ struct Accum {
     view: u32,
 }
 
-/// A pixel's entry in the z-buffer, but for its depth (20 bytes).
+/// A pixel's entry in the z-buffer, but for its depth and colour (8 bytes).
 #[derive(Clone, Copy, Debug)]
 struct Shown {
     /// The point's index ([`NONE`] when empty, with an infinite depth).
     point: u32,
-    color: Rgb,
     /// Frames (below [`MAX_AGE`]).
     age: u16,
     view_dependent: bool,
@@ -253,7 +260,6 @@ struct Shown {
 impl Shown {
     const EMPTY: Shown = Shown {
         point: NONE,
-        color: Rgb::ZERO,
         age: 0,
         view_dependent: false,
     };
@@ -261,7 +267,7 @@ impl Shown {
 
 /// Work unit of the parallel passes over pixels and points.
 const CHUNK: usize = 16 * 1024;
-const NEVER: u64 = u64::MAX;
+const NEVER: u32 = u32::MAX;
 
 /// [`CameraRig::project`] with its constants folded and the pixel index computed: the
 /// per-point passes project up to 1.25 points per pixel each frame. Its arithmetic is
@@ -376,6 +382,7 @@ impl RenderCache {
             clean_turns: 0,
             depth: vec![f32::INFINITY; n],
             zbuf: vec![Shown::EMPTY; n],
+            zcolor: vec![Rgb::ZERO; n],
             image: vec![Rgb::ZERO; n],
             level: vec![0; n],
             visits: vec![0; n],
@@ -499,7 +506,7 @@ impl RenderCache {
         let mut fresh = Vec::with_capacity(samples.len());
         for (&(pix, use_next), (c, hit)) in pixels.iter().zip(samples) {
             self.visits[pix as usize] += 1;
-            self.sampled_at[pix as usize] = frame;
+            self.sampled_at[pix as usize] = frame as u32;
             if self.still && !use_next {
                 let a = &mut self.accum[pix as usize];
                 if a.view != self.view {
@@ -723,12 +730,14 @@ impl RenderCache {
         let (covered, stale) = self
             .zbuf
             .par_chunks_mut(CHUNK)
+            .zip(self.zcolor.par_chunks_mut(CHUNK))
             .zip(self.depth.par_chunks_mut(CHUNK))
             .zip(zkey[..n].par_chunks(CHUNK))
             .enumerate()
-            .map(|(c, ((out, depth), keys))| {
+            .map(|(c, (((out, colors), depth), keys))| {
                 let (mut covered, mut stale) = (0, 0);
-                for (j, ((o, z), &key)) in out.iter_mut().zip(depth).zip(keys).enumerate() {
+                let entries = out.iter_mut().zip(colors).zip(depth).zip(keys);
+                for (j, (((o, color), z), &key)) in entries.enumerate() {
                     let key = second.get(c * CHUNK + j).map_or(key, |&b| key.min(b));
                     if key == u64::MAX {
                         *o = Shown::EMPTY;
@@ -740,10 +749,10 @@ impl RenderCache {
                         stale += (l.stamp != stamp) as usize;
                         *o = Shown {
                             point: i as u32,
-                            color: l.color,
                             age: (now - l.born) as u16,
                             view_dependent: l.vd,
                         };
+                        *color = l.color;
                         *z = f32::from_bits((key >> 32) as u32);
                     }
                 }
@@ -756,7 +765,10 @@ impl RenderCache {
 
     /// The colour of the point each pixel shows (black where none).
     fn zbuf_colours(&self) -> Vec<Rgb> {
-        self.zbuf.iter().map(|s| s.color).collect()
+        let shown = self.zbuf.iter().zip(&self.zcolor);
+        shown
+            .map(|(s, &c)| if s.point == NONE { Rgb::ZERO } else { c })
+            .collect()
     }
 
     /// Stores new points and returns their slots. A sample shot from the current camera at
@@ -895,10 +907,10 @@ impl RenderCache {
             self.depth[k] = z;
             self.zbuf[k] = Shown {
                 point: i as u32,
-                color: self.look[i].color,
                 age: 0,
                 view_dependent: self.look[i].vd,
             };
+            self.zcolor[k] = self.look[i].color;
             self.pix[i] = k as u32;
             if self.stages {
                 self.culled[k] = self.look[i].color;
@@ -982,7 +994,7 @@ impl RenderCache {
     fn interpolate(&mut self) -> (usize, usize, f64) {
         let (w, h) = (self.width as usize, self.height as usize);
         let occ = Occupancy::build(&self.depth, w, h, std::mem::take(&mut self.occupied));
-        let (zbuf, depth) = (&self.zbuf, &self.depth);
+        let (zbuf, zcolor, depth) = (&self.zbuf, &self.zcolor, &self.depth);
         let (accum, sampled_at) = (&self.accum, &self.sampled_at);
         let (still, view, frame) = (self.still, self.view, self.frame);
         let counts: Vec<(usize, usize, usize)> = self
@@ -995,13 +1007,14 @@ impl RenderCache {
                 for (x, px) in row.iter_mut().enumerate() {
                     let k = y * w + x;
                     if zbuf[k].point != NONE {
-                        *px = zbuf[k].color;
+                        *px = zcolor[k];
                         fresh += (u32::from(zbuf[k].age) < FRESH_AGE) as usize;
                     } else {
                         // A pixel whose recent sample saw nothing (background) is fresh.
                         let at = sampled_at[k];
-                        fresh += (at != NEVER && frame - at < FRESH_AGE as u64) as usize;
-                        match occ.fill(depth, zbuf, cols, (x, y)) {
+                        fresh +=
+                            (at != NEVER && (frame as u32).wrapping_sub(at) < FRESH_AGE) as usize;
+                        match occ.fill(depth, zcolor, cols, (x, y)) {
                             Some(c) => {
                                 *px = c;
                                 filled += 1;
@@ -1108,7 +1121,7 @@ impl RenderCache {
                         if at == NEVER {
                             1.0
                         } else {
-                            ((frame - at) as f32 / MAX_AGE as f32).min(0.99)
+                            ((frame as u32).wrapping_sub(at) as f32 / MAX_AGE as f32).min(0.99)
                         }
                     } else {
                         let vd = if moving && p.view_dependent { 0.5 } else { 0.0 };
@@ -1377,13 +1390,13 @@ impl Occupancy {
     /// `cols`): the 3x3 weighted mean (4 centre, 2 edge, 1 corner) where a 3x3 neighbour
     /// shows a point, else the 7x7 mean; `None` when no 7x7 neighbour shows one.
     #[inline]
-    fn fill(&self, depth: &[f32], zbuf: &[Shown], cols: &[u64], at: (usize, usize)) -> Option<Rgb> {
+    fn fill(&self, depth: &[f32], zcolor: &[Rgb], cols: &[u64], at: (usize, usize)) -> Option<Rgb> {
         let code = Occupancy::window(cols, at.0);
         if code & WINDOW3 != 0 {
             // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
-            self.window_mean(depth, zbuf, at, code & WINDOW3, |d| [4.0, 2.0, 1.0][d])
+            self.window_mean(depth, zcolor, at, code & WINDOW3, |d| [4.0, 2.0, 1.0][d])
         } else {
-            self.window_mean(depth, zbuf, at, code, |_| 1.0)
+            self.window_mean(depth, zcolor, at, code, |_| 1.0)
         }
     }
 
@@ -1395,7 +1408,7 @@ impl Occupancy {
     fn window_mean(
         &self,
         depth: &[f32],
-        zbuf: &[Shown],
+        zcolor: &[Rgb],
         (x, y): (usize, usize),
         code: u64,
         weight: impl Fn(usize) -> f32,
@@ -1427,7 +1440,7 @@ impl Occupancy {
             bits &= bits - 1;
             if depth[k] <= limit {
                 let wt = weight(d);
-                sum += zbuf[k].color * wt;
+                sum += zcolor[k] * wt;
                 wsum += wt;
             }
         }
@@ -1458,17 +1471,12 @@ mod tests {
         for (w, h, density) in [(70, 9, 0.3), (130, 5, 0.05), (5, 4, 0.4), (64, 64, 0.1)] {
             let n = w * h;
             let mut depth = vec![f32::INFINITY; n];
-            let mut zbuf = vec![Shown::EMPTY; n];
+            let mut zcolor = vec![Rgb::ZERO; n];
             for k in 0..n {
                 if rng.next_f32() < density {
                     // Two surfaces, so that the tolerance splits some windows.
                     depth[k] = if rng.next_f32() < 0.5 { 1.0 } else { 3.0 } + rng.next_f32() * 0.05;
-                    zbuf[k] = Shown {
-                        point: k as u32,
-                        color: Rgb::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
-                        age: 0,
-                        view_dependent: false,
-                    };
+                    zcolor[k] = Rgb::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
                 }
             }
             let scan = |x: usize, y: usize, r: usize, weighted: bool| {
@@ -1488,7 +1496,7 @@ mod tests {
                 for &(k, d) in &pts {
                     if depth[k] <= near * (1.0 + DEPTH_TOLERANCE) {
                         let wt = if weighted { [4.0, 2.0, 1.0][d] } else { 1.0 };
-                        sum += zbuf[k].color * wt;
+                        sum += zcolor[k] * wt;
                         wsum += wt;
                     }
                 }
@@ -1503,7 +1511,7 @@ mod tests {
                     if depth[y * w + x].is_finite() {
                         continue;
                     }
-                    let got = occ.fill(&depth, &zbuf, &cols, (x, y));
+                    let got = occ.fill(&depth, &zcolor, &cols, (x, y));
                     let near = scan(x, y, 1, true);
                     if near.is_some() {
                         by3 += 1;
