@@ -187,10 +187,11 @@ pub struct RenderCache {
     culled: Vec<Rgb>,
     priority_image: Vec<Rgb>,
     /// Scratch buffers kept between frames to reuse their allocations: the predicted
-    /// camera's coverage, the depth cull's row sums, and the hole filling's occupancy bits
-    /// (bit x of row y set when pixel (x, y) shows a point; [`Occupancy`]).
+    /// camera's coverage, the depth cull's row sums next to its bands, and the hole
+    /// filling's occupancy bits (bit x of row y set when pixel (x, y) shows a point;
+    /// [`Occupancy`]).
     covered: Vec<AtomicBool>,
-    row_sums: Vec<(f32, i32)>,
+    cull_edges: Vec<(f32, i32)>,
     occupied: Vec<u64>,
     /// Per point: replaced in place this frame (not a candidate for eviction).
     taken: Vec<bool>,
@@ -263,6 +264,28 @@ impl Shown {
         age: 0,
         view_dependent: false,
     };
+}
+
+/// Rows per band of the depth cull ([`RenderCache::cull`]).
+const CULL_BAND: usize = 16;
+
+/// The sums of each pixel's depth with its left and right neighbours' in `row`, and the
+/// counts of those that show a point (empty pixels, of infinite depth, add nothing).
+fn row_sums(row: &[f32], sums: &mut [(f32, i32)]) {
+    let term = |z: f32| if z.is_finite() { (z, 1) } else { (0.0, 0) };
+    let add = |a: (f32, i32), b: (f32, i32)| (a.0 + b.0, a.1 + b.1);
+    let w = row.len();
+    let mut prev = (0.0, 0);
+    let mut here = term(row[0]);
+    for (x, s) in sums.iter_mut().enumerate() {
+        let next = if x + 1 < w {
+            term(row[x + 1])
+        } else {
+            (0.0, 0)
+        };
+        *s = add(add(prev, here), next);
+        (prev, here) = (here, next);
+    }
 }
 
 /// Work unit of the parallel passes over pixels and points.
@@ -395,7 +418,7 @@ impl RenderCache {
             culled: Vec::new(),
             priority_image: Vec::new(),
             covered: Vec::new(),
-            row_sums: Vec::new(),
+            cull_edges: Vec::new(),
             occupied: Vec::new(),
             taken: Vec::new(),
             zkey: Vec::new(),
@@ -920,64 +943,80 @@ impl RenderCache {
 
     /// Removes from the z-buffer points much farther than their neighbours' mean depth, the
     /// neighbourhood read as it was before the pass (one pass: on the depth-cull test's scene
-    /// two passes leaked 4 pixels, four 5, one 2). The 3x3 sums are separable: row sums
-    /// first, then three of them per pixel; rows run in parallel.
+    /// two passes leaked 4 pixels, four 5, one 2). The 3x3 sums are separable: row sums,
+    /// then three of them per pixel. Bands of [`CULL_BAND`] rows run in parallel, each
+    /// keeping the sums of three rows: a row's sums are taken before the row is culled,
+    /// and the rows just outside each band (which another band culls) first. An image of
+    /// row sums, written and read again, was 2.4 MB a frame at 640x480.
     fn cull(&mut self) -> usize {
         let (w, h) = (self.width as usize, self.height as usize);
-        self.row_sums.resize(w * h, (0.0, 0));
-        self.depth
-            .par_chunks(w)
-            .zip(self.row_sums.par_chunks_mut(w))
-            .for_each(|(row, sums)| {
-                // Each pixel's term: its depth and 1, or 0 and 0 when empty.
-                let term = |z: f32| if z.is_finite() { (z, 1) } else { (0.0, 0) };
-                let add = |a: (f32, i32), b: (f32, i32)| (a.0 + b.0, a.1 + b.1);
-                let mut prev = (0.0, 0);
-                let mut here = term(row[0]);
-                for (x, s) in sums.iter_mut().enumerate() {
-                    let next = if x + 1 < w {
-                        term(row[x + 1])
-                    } else {
-                        (0.0, 0)
-                    };
-                    *s = add(add(prev, here), next);
-                    (prev, here) = (here, next);
-                }
-            });
-        let sums = &self.row_sums;
-        self.depth
-            .par_chunks_mut(w)
-            .zip(self.zbuf.par_chunks_mut(w))
+        let bands = h.div_ceil(CULL_BAND);
+        // Per band: the sums of the rows above and below it (zeros off the image).
+        let depth = &self.depth;
+        let mut edges = std::mem::take(&mut self.cull_edges);
+        edges.resize(2 * bands * w, (0.0, 0));
+        edges.par_chunks_mut(w).enumerate().for_each(|(e, sums)| {
+            let (b, below) = (e / 2, e % 2 == 1);
+            let y = if below {
+                (b + 1) * CULL_BAND
+            } else {
+                (b * CULL_BAND).wrapping_sub(1)
+            };
+            if y < h {
+                row_sums(&depth[y * w..][..w], sums);
+            }
+        });
+        let culled = self
+            .depth
+            .par_chunks_mut(CULL_BAND * w)
+            .zip(self.zbuf.par_chunks_mut(CULL_BAND * w))
             .enumerate()
-            .map(|(y, (depth, row))| {
-                let mid = &sums[y * w..(y + 1) * w];
-                let above = &sums[y.saturating_sub(1) * w..][..w];
-                let below = &sums[(y + 1).min(h - 1) * w..][..w];
-                let (first, last) = (y == 0, y + 1 == h);
+            .map(|(b, (depth, zbuf))| {
+                let y0 = b * CULL_BAND;
+                let rows = depth.len() / w;
+                let mut above = edges[2 * b * w..][..w].to_vec();
+                let mut mid = vec![(0.0, 0); w];
+                let mut below = vec![(0.0, 0); w];
+                row_sums(&depth[..w], &mut mid);
                 let mut culled = 0;
-                for (x, (z, shown)) in depth.iter_mut().zip(row).enumerate() {
-                    if !z.is_finite() {
-                        continue;
+                for r in 0..rows {
+                    let y = y0 + r;
+                    if r + 1 < rows {
+                        row_sums(&depth[(r + 1) * w..][..w], &mut below);
+                    } else {
+                        below.copy_from_slice(&edges[(2 * b + 1) * w..][..w]);
                     }
-                    // The centre is in its own row's sum: take it out.
-                    let (mut sum, mut n) = (mid[x].0 - *z, mid[x].1 - 1);
-                    if !first {
-                        sum += above[x].0;
-                        n += above[x].1;
+                    let (first, last) = (y == 0, y + 1 == h);
+                    let row = depth[r * w..][..w].iter_mut().zip(&mut zbuf[r * w..][..w]);
+                    for (x, (z, shown)) in row.enumerate() {
+                        if !z.is_finite() {
+                            continue;
+                        }
+                        // The centre is in its own row's sum: take it out.
+                        let (mut sum, mut n) = (mid[x].0 - *z, mid[x].1 - 1);
+                        if !first {
+                            sum += above[x].0;
+                            n += above[x].1;
+                        }
+                        if !last {
+                            sum += below[x].0;
+                            n += below[x].1;
+                        }
+                        if n > 0 && *z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
+                            *z = f32::INFINITY;
+                            *shown = Shown::EMPTY;
+                            culled += 1;
+                        }
                     }
-                    if !last {
-                        sum += below[x].0;
-                        n += below[x].1;
-                    }
-                    if n > 0 && *z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
-                        *z = f32::INFINITY;
-                        *shown = Shown::EMPTY;
-                        culled += 1;
-                    }
+                    // Rotate: the next row's above is this row's sums, taken before its cull.
+                    std::mem::swap(&mut above, &mut mid);
+                    std::mem::swap(&mut mid, &mut below);
                 }
                 culled
             })
-            .sum()
+            .sum();
+        self.cull_edges = edges;
+        culled
     }
 
     /// Fills holes and writes the displayed image: a still view's running mean where it
@@ -1547,6 +1586,65 @@ mod tests {
         assert_eq!(floor_small(0.0), 0);
         assert_eq!(floor_small(0.25), 0);
         assert_eq!(floor_small(639.999), 639);
+    }
+
+    /// The banded depth cull removes what a scan of each pixel's 3x3 neighbourhood, as it
+    /// was before the pass, removes: on images whose heights are and are not multiples of
+    /// the band, one row or one column high or wide.
+    #[test]
+    fn the_depth_cull_agrees_with_a_scan_of_the_neighbourhood() {
+        let mut rng = Rng::new(5, 3);
+        for (w, h) in [(37, 50), (5, 16), (8, 17), (1, 33), (40, 1), (64, 48)] {
+            let n = w * h;
+            let mut cache = RenderCache::new(w as u32, h as u32, 1);
+            for k in 0..n {
+                let r = rng.next_f32();
+                let z = if r < 0.3 {
+                    f32::INFINITY
+                } else if r < 0.8 {
+                    1.0 + 0.05 * rng.next_f32()
+                } else {
+                    3.0 + 0.05 * rng.next_f32()
+                };
+                cache.depth[k] = z;
+                if z.is_finite() {
+                    cache.zbuf[k] = Shown {
+                        point: k as u32,
+                        age: 0,
+                        view_dependent: false,
+                    };
+                }
+            }
+            let before = cache.depth.clone();
+            let expect: Vec<bool> = (0..n)
+                .map(|k| {
+                    let (x, y) = (k % w, k / w);
+                    let (mut sum, mut m) = (0.0, 0);
+                    for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                        for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                            let z = before[yy * w + xx];
+                            if (xx, yy) != (x, y) && z.is_finite() {
+                                sum += z;
+                                m += 1;
+                            }
+                        }
+                    }
+                    let z = before[k];
+                    z.is_finite() && m > 0 && z > sum / m as f32 * (1.0 + DEPTH_TOLERANCE)
+                })
+                .collect();
+            let culled = cache.cull();
+            assert_eq!(culled, expect.iter().filter(|&&c| c).count(), "{w}x{h}");
+            assert!(
+                culled > 0 || w == 1 || h == 1,
+                "{w}x{h}: the far points should go"
+            );
+            for k in 0..n {
+                let gone = before[k].is_finite() && !cache.depth[k].is_finite();
+                assert_eq!(gone, expect[k], "{w}x{h}, pixel {k}");
+                assert_eq!(cache.zbuf[k].point == NONE, !cache.depth[k].is_finite());
+            }
+        }
     }
 
     /// The branch-free projection lands every point on the pixel of the camera's own
