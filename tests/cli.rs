@@ -1,6 +1,9 @@
 //! The binary as a user runs it: outputs, exit codes, error messages.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
+
+mod support;
+use support::Scratch;
 
 fn radcast(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_radcast"))
@@ -36,12 +39,6 @@ fn draft_stream(frames: u32, (w, h): (u32, u32), extra: &[&str]) -> Output {
     radcast(&args)
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("radcast-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
 #[test]
 fn info_describes_a_toml_and_an_mgf_scene() {
     let out = radcast(&["info", "scenes/cornell-glass.toml"]);
@@ -66,7 +63,8 @@ fn info_describes_a_toml_and_an_mgf_scene() {
 
 #[test]
 fn a_bad_scene_fails_with_file_and_line() {
-    let bad = tmp("bad.toml");
+    let scratch = Scratch::new("a_bad_scene_fails_with_file_and_line");
+    let bad = scratch.join("bad.toml");
     std::fs::write(
         &bad,
         "[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\nup = [0, 1, 0]\nvfov = 45\nwidth = 8\n\
@@ -108,9 +106,10 @@ fn furnace_8x8(out: &Path, extra: &[&str]) {
 
 #[test]
 fn reference_writes_exr_and_png_and_compare_reads_them() {
-    let exr = tmp("furnace.exr");
-    let png = tmp("furnace.png");
-    let stats = tmp("stats.json");
+    let scratch = Scratch::new("reference_writes_exr_and_png_and_compare_reads_them");
+    let exr = scratch.join("furnace.exr");
+    let png = scratch.join("furnace.png");
+    let stats = scratch.join("stats.json");
     furnace_8x8(&exr, &["--stats", stats.to_str().unwrap()]);
     furnace_8x8(&png, &[]);
     let v: serde_json::Value =
@@ -134,7 +133,7 @@ fn reference_writes_exr_and_png_and_compare_reads_them() {
 
     // The PNG is the EXR scaled by the exposure through sRGB: read back, it matches within
     // 8-bit quantisation (the furnace's 2.0 would clip at exposure 1).
-    let dim = tmp("dim.png");
+    let dim = scratch.join("dim.png");
     furnace_8x8(&dim, &["--exposure", "0.25"]);
     let back = radcast::imaging::read_image(&dim).unwrap();
     for (e, p) in img.pixels.iter().zip(&back.pixels) {
@@ -143,7 +142,7 @@ fn reference_writes_exr_and_png_and_compare_reads_them() {
     }
 
     // Sizes that differ are an error, not a panic.
-    let small = tmp("small.exr");
+    let small = scratch.join("small.exr");
     let o = radcast(&[
         "reference",
         "scenes/furnace.toml",
@@ -223,7 +222,8 @@ fn bad_arguments_are_errors() {
 
 #[test]
 fn solve_prints_statistics_and_writes_json() {
-    let stats = tmp("solve.json");
+    let scratch = Scratch::new("solve_prints_statistics_and_writes_json");
+    let stats = scratch.join("solve.json");
     let out = radcast(&[
         "solve",
         "scenes/cornell.toml",
@@ -247,8 +247,9 @@ fn solve_prints_statistics_and_writes_json() {
 
 #[test]
 fn render_final_and_bench_error_run_end_to_end() {
-    let png = tmp("final.png");
-    let stats = tmp("final.json");
+    let scratch = Scratch::new("render_final_and_bench_error_run_end_to_end");
+    let png = scratch.join("final.png");
+    let stats = scratch.join("final.json");
     let out = radcast(&[
         "render",
         "scenes/cornell-glass.toml",
@@ -273,7 +274,7 @@ fn render_final_and_bench_error_run_end_to_end() {
     let f = v["fraction_traced"].as_f64().unwrap();
     assert!(f > 0.0 && f < 1.0, "{f}");
 
-    let reference = tmp("furnace-ref.exr");
+    let reference = scratch.join("furnace-ref.exr");
     let out = radcast(&[
         "reference",
         "scenes/furnace.toml",
@@ -287,7 +288,7 @@ fn render_final_and_bench_error_run_end_to_end() {
         reference.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let (csv, plot) = (tmp("bench.csv"), tmp("bench.png"));
+    let (csv, plot) = (scratch.join("bench.csv"), scratch.join("bench.png"));
     let out = radcast(&[
         "bench-error",
         "scenes/furnace.toml",
@@ -319,7 +320,8 @@ fn render_final_and_bench_error_run_end_to_end() {
 
 #[test]
 fn render_flat_writes_a_finite_image() {
-    let exr = tmp("flat.exr");
+    let scratch = Scratch::new("render_flat_writes_a_finite_image");
+    let exr = scratch.join("flat.exr");
     let out = radcast(&[
         "render",
         "scenes/cornell.toml",
@@ -342,7 +344,8 @@ fn render_flat_writes_a_finite_image() {
 
 #[test]
 fn solve_reports_particles_and_the_flat_reference_renders() {
-    let stats = tmp("ring.json");
+    let scratch = Scratch::new("solve_reports_particles_and_the_flat_reference_renders");
+    let stats = scratch.join("ring.json");
     let out = radcast(&[
         "solve",
         "scenes/ring.toml",
@@ -373,7 +376,7 @@ fn solve_reports_particles_and_the_flat_reference_renders() {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
     assert!(v["stats"]["particles"].is_null());
 
-    let exr = tmp("ring-flat-ref.exr");
+    let exr = scratch.join("ring-flat-ref.exr");
     let out = radcast(&[
         "reference",
         "scenes/ring.toml",
@@ -426,14 +429,15 @@ fn bad_solver_arguments_are_errors() {
 
 #[test]
 fn stream_writes_identical_frames_when_deterministic() {
-    let path = tmp("path.txt");
+    let scratch = Scratch::new("stream_writes_identical_frames_when_deterministic");
+    let path = scratch.join("path.txt");
     std::fs::write(
         &path,
         "# t  eye  target\n0 278 273 -800 278 273 0\n1 300 273 -700 278 273 0\n",
     )
     .unwrap();
     let run = |dir: &str| {
-        let out = tmp(dir);
+        let out = scratch.join(dir);
         let o = radcast(&[
             "stream",
             "scenes/cornell-glass.toml",
@@ -477,7 +481,7 @@ fn stream_writes_identical_frames_when_deterministic() {
 
     // YUV4MPEG2: a header, then per frame "FRAME\n" and three full planes (4:4:4); the
     // stats file has one row per frame.
-    let stats = tmp("stream-stats.csv");
+    let stats = scratch.join("stream-stats.csv");
     let o = draft_stream(
         2,
         (16, 8),
@@ -524,7 +528,7 @@ fn stream_writes_identical_frames_when_deterministic() {
         "--camera-path",
         path.to_str().unwrap(),
         "--out",
-        tmp("stream-bad").to_str().unwrap(),
+        scratch.join("stream-bad").to_str().unwrap(),
     ]);
     assert!(!o.status.success());
     let e = text(&o.stderr);
@@ -536,7 +540,8 @@ fn stream_writes_identical_frames_when_deterministic() {
 /// snapshot is older than the last.
 #[test]
 fn stream_stats_mark_the_frames_while_the_solver_runs() {
-    let stats = tmp("solving.csv");
+    let scratch = Scratch::new("stream_stats_mark_the_frames_while_the_solver_runs");
+    let stats = scratch.join("solving.csv");
     let o = draft_stream(
         40,
         (16, 8),
@@ -577,8 +582,9 @@ fn stream_stats_mark_the_frames_while_the_solver_runs() {
 /// is not a positive number is an error.
 #[test]
 fn stream_fits_its_samples_to_a_frame_time() {
+    let scratch = Scratch::new("stream_fits_its_samples_to_a_frame_time");
     let run = |extra: &[&str]| -> (Vec<usize>, String) {
-        let stats = tmp(&format!("paced-{}.csv", extra.len()));
+        let stats = scratch.join(format!("paced-{}.csv", extra.len()));
         let mut args = vec!["--budget", "0.5", "--stats", stats.to_str().unwrap()];
         args.extend(extra);
         let o = draft_stream(5, (40, 25), &args);

@@ -4,17 +4,13 @@
 //! xdotool (`.ci/run` installs them); without them the test fails and says so.
 #![cfg(feature = "window")]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("radcast-window-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
+mod support;
+use support::Scratch;
 
 fn have(tool: &str) -> bool {
     Command::new("sh")
@@ -74,7 +70,8 @@ fn the_window_walks_records_and_survives_resizing_under_xvfb() {
             .expect("Xvfb starts"),
     );
     sleep(Duration::from_millis(800));
-    let out = tmp("view");
+    let scratch = Scratch::new("view");
+    let out = scratch.path();
     let stats = out.join("stats.csv");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
     let frames = 700;
