@@ -384,7 +384,15 @@ const BLOCK: usize = 256;
 
 impl RenderCache {
     /// An empty cache for `width x height` frames.
+    ///
+    /// # Panics
+    ///
+    /// If either side is 0 (the commands refuse such sizes before they get here).
     pub fn new(width: u32, height: u32, seed: u64) -> Self {
+        assert!(
+            width > 0 && height > 0,
+            "a render cache needs at least 1x1 pixels (got {width}x{height})"
+        );
         let n = (width * height) as usize;
         let capacity = ((n as f32 * CAPACITY_FACTOR) as usize).max(1);
         RenderCache {
