@@ -69,7 +69,7 @@ fn main() -> Result<()> {
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = size;
     let rig_at = |f: u32| CameraRig::new(&camera_at(&keys, &scene.camera, f as f32 / 30.0), w, h);
-    let samples = ((w * h) as f32 * budget) as usize;
+    let samples = (((w * h) as f32 * budget) as usize).max(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?;

@@ -17,7 +17,8 @@
 //! lookup of the snapshot its stamp names (diffuse) or a traced sample (view dependent),
 //! and a snapshot reaches every point on the image within `RECOLOUR_FRAMES` frames of its
 //! coming or of the point's showing (twice that after an eviction moved it); a z-buffer
-//! entry's copy of its point's colour and age is that point's as of this frame; nothing
+//! entry's copy of its point's age (and the colour plane's of its colour) is that point's
+//! as of this frame; nothing
 //! here knows of the solver beyond the [`Snapshot`]. Given the same frames, cameras,
 //! snapshots and seed, the images are identical whatever the pool's size (the budget is
 //! chosen by histograms and a hash, samples use per-pixel streams, and the parallel passes
@@ -159,7 +160,7 @@ pub struct RenderCache {
     zbuf: Vec<Shown>,
     /// Per pixel: the colour of the point shown (left over where none is), apart from the
     /// rest of the entry: the priority reads the entries of every pixel and no colour, and
-    /// along the Cornell walk the 12 bytes of colour in each entry were 3.6 MB of its 6.1 MB
+    /// along the Cornell walk the 12 bytes of colour in each entry were 3.7 MB of its 6.1 MB
     /// read a frame.
     zcolor: Vec<Rgb>,
     image: Vec<Rgb>,
@@ -1602,13 +1603,22 @@ mod tests {
     #[test]
     fn the_depth_cull_agrees_with_a_scan_of_the_neighbourhood() {
         let mut rng = Rng::new(5, 3);
-        for (w, h) in [(37, 50), (5, 16), (8, 17), (1, 33), (40, 1), (64, 48)] {
+        let sizes = [(37, 50), (5, 16), (8, 17), (1, 33), (40, 1), (64, 48)];
+        // Two surfaces, and depths spread over [1, 3]: there a point's fate often turns on
+        // a neighbour the pass culls, so only the neighbourhood as it was before the pass
+        // gives the scan's answer.
+        for (continuous, (w, h)) in [false, true]
+            .into_iter()
+            .flat_map(|c| sizes.map(|s| (c, s)))
+        {
             let n = w * h;
             let mut cache = RenderCache::new(w as u32, h as u32, 1);
             for k in 0..n {
                 let r = rng.next_f32();
                 let z = if r < 0.3 {
                     f32::INFINITY
+                } else if continuous {
+                    1.0 + 2.0 * rng.next_f32()
                 } else if r < 0.8 {
                     1.0 + 0.05 * rng.next_f32()
                 } else {

@@ -602,7 +602,6 @@ fn stream_fits_its_samples_to_a_frame_time() {
             .collect();
         (requested, text(&o.stderr))
     };
-    let requested = |extra: &[&str]| run(extra).0;
     // 40 x 25 pixels, half of them a frame: 500 samples, the floor 100.
     let (whole, e) = run(&[]);
     assert_eq!(whole, vec![500; 5]);
@@ -614,10 +613,9 @@ fn stream_fits_its_samples_to_a_frame_time() {
             && e.contains(" of 5 frames at the fewest samples"),
         "{e}"
     );
-    assert_eq!(
-        requested(&["--frame-ms", "0.0001", "--deterministic"]),
-        vec![500; 5]
-    );
+    let (lockstep, e) = run(&["--frame-ms", "0.0001", "--deterministic"]);
+    assert_eq!(lockstep, vec![500; 5]);
+    assert!(!e.contains("paced to"), "{e}");
     for bad in ["--frame-ms=-1", "--frame-ms=nan", "--frame-ms=inf"] {
         let o = radcast(&["stream", "scenes/cornell.toml", bad, "--out", "-"]);
         let e = text(&o.stderr);

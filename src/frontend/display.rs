@@ -343,7 +343,8 @@ pub fn frame_times<'a>(
 
 /// How a paced session went, for its summary: the samples the frames shaded and the time
 /// their other passes took (medians), and, when most frames shaded the floor, that the
-/// target was out of reach. `None` without a target.
+/// target was out of reach, and whether the other passes alone were over it. `None`
+/// without a target.
 pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
     let target = pacer.target_ms?;
     if records.is_empty() {
@@ -366,14 +367,21 @@ pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
         .filter(|r| r.cache.requested <= floor)
         .count();
     let mut line = format!(
-        "paced to {} ms: {samples:.0} samples a frame (median; {floor} to {}), {passes:.1} ms a frame without its shading",
+        "paced to {} ms: {samples:.0} sample{} a frame (median; {floor} to {}), {passes:.1} ms a frame without its shading",
         // The option is read as an f32: printed as one, 0.1 reads 0.1.
         target as f32,
+        if samples == 1.0 { "" } else { "s" },
         pacer.max
     );
-    if 2 * at_floor > records.len() {
+    // With a floor at the budget the pacer has no choice, and a frame at it says nothing.
+    if floor < pacer.max && 2 * at_floor > records.len() {
+        let why = if passes >= target {
+            "the other passes alone take longer than the target"
+        } else {
+            "the other passes and the fewest samples take longer than the target"
+        };
         line += &format!(
-            "; {at_floor} of {} frames at the fewest samples: the other passes alone take longer than the target at this size on this machine (a smaller image or a longer --frame-ms leaves room for samples)",
+            "; {at_floor} of {} frames at the fewest samples: {why} at this size on this machine (a smaller image or a longer --frame-ms leaves room for samples)",
             records.len()
         );
     }
@@ -584,6 +592,24 @@ mod tests {
         );
         assert!(
             line.contains("3 of 4 frames at the fewest samples"),
+            "{line}"
+        );
+        assert!(
+            line.contains("the other passes alone take longer"),
+            "{line}"
+        );
+        // Passes of 14 ms and the floor's samples 4 ms more: over the target together.
+        let both: Vec<_> = (0..4).map(|_| paced_frame(18.0, 4.0, 3_000)).collect();
+        let line = pacing(&both, &pacer).unwrap();
+        assert!(
+            line.contains("the other passes and the fewest samples take longer"),
+            "{line}"
+        );
+        // A floor at the budget leaves the pacer no choice: nothing to say of it.
+        let tiny = Pacer::new(1, Some(16.0));
+        let line = pacing(&[paced_frame(30.0, 0.1, 1)], &tiny).unwrap();
+        assert!(
+            line.contains("1 sample a frame") && !line.contains("fewest"),
             "{line}"
         );
         // Room to spare: no such clause.
