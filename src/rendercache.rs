@@ -18,11 +18,10 @@
 //! and a snapshot reaches every point on the image within `RECOLOUR_FRAMES` frames of its
 //! coming or of the point's showing (twice that after an eviction moved it); a z-buffer
 //! entry's copy of its point's age (and the colour plane's of its colour) is that point's
-//! as of this frame; nothing
-//! here knows of the solver beyond the [`Snapshot`]. Given the same frames, cameras,
-//! snapshots and seed, the images are identical whatever the pool's size (the budget is
-//! chosen by histograms and a hash, samples use per-pixel streams, and the parallel passes
-//! write disjoint pixels).
+//! as of this frame; nothing here knows of the solver beyond the [`Snapshot`]. Given the
+//! same frames, cameras, snapshots and seed, the images are identical whatever the pool's
+//! size (the budget is chosen by histograms and a hash, samples use per-pixel streams, and
+//! the parallel passes write disjoint pixels).
 
 use crate::radiosity::Snapshot;
 use crate::render::full::{FirstHit, FullStats, Shader};
