@@ -337,8 +337,19 @@ pub fn frame_times<'a>(
         return None;
     }
     ms.sort_by(f64::total_cmp);
-    let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
+    let q = |p: f64| nearest_rank(&ms, p);
     Some((q(0.5), q(0.95), q(0.99)))
+}
+
+/// The `p` quantile of `sorted` (ascending, not empty) by nearest rank.
+fn nearest_rank(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// The median of `v` (not empty), as [`frame_times`] takes it.
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    nearest_rank(&v, 0.5)
 }
 
 /// How a paced session went, for its summary: the samples the frames shaded and the time
@@ -350,10 +361,6 @@ pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
     if records.is_empty() {
         return None;
     }
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
     let samples = median(records.iter().map(|r| r.cache.requested as f64).collect());
     let passes = median(
         records
