@@ -979,49 +979,50 @@ impl RenderCache {
             .par_chunks_mut(CULL_BAND * w)
             .zip(self.zbuf.par_chunks_mut(CULL_BAND * w))
             .enumerate()
-            .map(|(b, (depth, zbuf))| {
-                let y0 = b * CULL_BAND;
-                let rows = depth.len() / w;
-                let mut above = edges[2 * b * w..][..w].to_vec();
-                let mut mid = vec![(0.0, 0); w];
-                let mut below = vec![(0.0, 0); w];
-                row_sums(&depth[..w], &mut mid);
-                let mut culled = 0;
-                for r in 0..rows {
-                    let y = y0 + r;
-                    if r + 1 < rows {
-                        row_sums(&depth[(r + 1) * w..][..w], &mut below);
-                    } else {
-                        below.copy_from_slice(&edges[(2 * b + 1) * w..][..w]);
+            .map_init(
+                || [(); 3].map(|_| vec![(0.0, 0); w]),
+                |[above, mid, below], (b, (depth, zbuf))| {
+                    let y0 = b * CULL_BAND;
+                    let rows = depth.len() / w;
+                    above.copy_from_slice(&edges[2 * b * w..][..w]);
+                    row_sums(&depth[..w], mid);
+                    let mut culled = 0;
+                    for r in 0..rows {
+                        let y = y0 + r;
+                        if r + 1 < rows {
+                            row_sums(&depth[(r + 1) * w..][..w], below);
+                        } else {
+                            below.copy_from_slice(&edges[(2 * b + 1) * w..][..w]);
+                        }
+                        let (first, last) = (y == 0, y + 1 == h);
+                        let row = depth[r * w..][..w].iter_mut().zip(&mut zbuf[r * w..][..w]);
+                        for (x, (z, shown)) in row.enumerate() {
+                            if !z.is_finite() {
+                                continue;
+                            }
+                            // The centre is in its own row's sum: take it out.
+                            let (mut sum, mut n) = (mid[x].0 - *z, mid[x].1 - 1);
+                            if !first {
+                                sum += above[x].0;
+                                n += above[x].1;
+                            }
+                            if !last {
+                                sum += below[x].0;
+                                n += below[x].1;
+                            }
+                            if n > 0 && *z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
+                                *z = f32::INFINITY;
+                                *shown = Shown::EMPTY;
+                                culled += 1;
+                            }
+                        }
+                        // Rotate: the next row's above is this row's sums, taken before its cull.
+                        std::mem::swap(above, mid);
+                        std::mem::swap(mid, below);
                     }
-                    let (first, last) = (y == 0, y + 1 == h);
-                    let row = depth[r * w..][..w].iter_mut().zip(&mut zbuf[r * w..][..w]);
-                    for (x, (z, shown)) in row.enumerate() {
-                        if !z.is_finite() {
-                            continue;
-                        }
-                        // The centre is in its own row's sum: take it out.
-                        let (mut sum, mut n) = (mid[x].0 - *z, mid[x].1 - 1);
-                        if !first {
-                            sum += above[x].0;
-                            n += above[x].1;
-                        }
-                        if !last {
-                            sum += below[x].0;
-                            n += below[x].1;
-                        }
-                        if n > 0 && *z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
-                            *z = f32::INFINITY;
-                            *shown = Shown::EMPTY;
-                            culled += 1;
-                        }
-                    }
-                    // Rotate: the next row's above is this row's sums, taken before its cull.
-                    std::mem::swap(&mut above, &mut mid);
-                    std::mem::swap(&mut mid, &mut below);
-                }
-                culled
-            })
+                    culled
+                },
+            )
             .sum();
         self.cull_edges = edges;
         culled
