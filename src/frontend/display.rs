@@ -297,6 +297,11 @@ impl Pacer {
         )
     }
 
+    /// What the pacer takes as a frame's fixed cost: its time less its shading.
+    fn unshaded(display_ms: f64, shade_ms: f64) -> f64 {
+        (display_ms - shade_ms).max(0.0)
+    }
+
     /// The fewest samples a paced frame shades ([`MIN_BUDGET_SHARE`] of the budget).
     pub fn floor(&self) -> usize {
         (self.max as f64 * MIN_BUDGET_SHARE).ceil() as usize
@@ -321,7 +326,7 @@ impl Pacer {
         }
         let mean =
             |old: Option<f64>, new: f64| Some(old.map_or(new, |o| o + Self::NEWEST * (new - o)));
-        self.passes = mean(self.passes, (display_ms - shade_ms).max(0.0));
+        self.passes = mean(self.passes, Self::unshaded(display_ms, shade_ms));
         if traced > 0 {
             self.per_sample = mean(self.per_sample, shade_ms / traced as f64);
         }
@@ -365,7 +370,7 @@ pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
     let passes = median(
         records
             .iter()
-            .map(|r| (r.display_ms - r.cache.ms.shade).max(0.0))
+            .map(|r| Pacer::unshaded(r.display_ms, r.cache.ms.shade))
             .collect(),
     );
     let floor = pacer.floor();
