@@ -116,9 +116,9 @@ pub enum Stage {
 /// The render cache of one view size.
 ///
 /// The points are stored as a structure of arrays: the per-frame passes read positions (one
-/// array per axis, so that the projection runs in vector registers) and a 20-byte record of
-/// colour, birth and view dependence, not the first hits (36 bytes), which only recolouring
-/// needs. A point's age is the frames since its birth on the cache's clock
+/// array per axis, so that the projection runs in vector registers) and a 16-byte record of
+/// colour, birth, stamp and view dependence, not the first hits (36 bytes), which only
+/// recolouring needs. A point's age is the frames since its birth on the cache's clock
 /// (`RenderCache::now`), so aging costs no pass; the points born in each of the last
 /// [`MAX_AGE`] frames are counted, so eviction scans the points only in a frame where some
 /// expire, and `RenderCache::place` finds the oldest without a scan of ages.
@@ -218,16 +218,65 @@ const BAYER: [u32; 16] = [0, 10, 2, 8, 5, 15, 7, 13, 1, 11, 3, 9, 4, 14, 6, 12];
 
 const NONE: u32 = u32::MAX;
 /// What the per-pixel passes need of a point (kept apart from its first hit, which they
-/// would otherwise stream through for one byte).
+/// would otherwise stream through for one byte), in 16 bytes: the projection's gather
+/// reads one at random per pixel, and at 20 bytes a quarter of them straddled two cache
+/// lines.
 #[derive(Clone, Copy, Debug)]
 struct Look {
     color: Rgb,
-    /// The clock tick of its birth ([`RenderCache::now`]); recolouring may move it back.
-    born: u32,
-    /// The low bits of the epoch of the snapshot its colour is from (looked up or traced).
-    stamp: u16,
-    /// The colour depends on the view.
-    vd: bool,
+    /// The clock tick of its birth ([`RenderCache::now`]) modulo 2^16, which names it
+    /// as ages stay below [`MAX_AGE`]; recolouring may move it back.
+    born: u16,
+    /// Bit 15: the colour depends on the view; bits 0-14: the low bits of the epoch of
+    /// the snapshot its colour is from (looked up or traced; [`stamp_of`]).
+    tag: u16,
+}
+
+const VIEW_DEPENDENT: u16 = 1 << 15;
+const _: () = assert!(std::mem::size_of::<Look>() == 16);
+
+/// The stamp of the snapshot of `epoch`, as points keep it.
+fn stamp_of(epoch: u64) -> u16 {
+    epoch as u16 & !VIEW_DEPENDENT
+}
+
+impl Look {
+    fn new(color: Rgb, born: u32, stamp: u16, vd: bool) -> Self {
+        Look {
+            color,
+            born: born as u16,
+            tag: stamp | if vd { VIEW_DEPENDENT } else { 0 },
+        }
+    }
+
+    /// Frames since its birth, on the clock at tick `now`.
+    #[inline(always)]
+    fn age(&self, now: u32) -> u32 {
+        u32::from((now as u16).wrapping_sub(self.born))
+    }
+
+    /// The clock tick of its birth, on the clock at tick `now`.
+    fn born(&self, now: u32) -> u32 {
+        now - self.age(now)
+    }
+
+    fn set_born(&mut self, tick: u32) {
+        self.born = tick as u16;
+    }
+
+    #[inline(always)]
+    fn stamp(&self) -> u16 {
+        self.tag & !VIEW_DEPENDENT
+    }
+
+    fn set_stamp(&mut self, stamp: u16) {
+        self.tag = (self.tag & VIEW_DEPENDENT) | stamp;
+    }
+
+    #[inline(always)]
+    fn vd(&self) -> bool {
+        self.tag & VIEW_DEPENDENT != 0
+    }
 }
 
 /// A shaded sample that hit a surface, on its way into the cache.
@@ -602,8 +651,9 @@ impl RenderCache {
     /// a frame while the solver ran. Returns the points recoloured and whether any point
     /// on the image was stale.
     fn recolour(&mut self, snap: &Snapshot) -> (usize, bool) {
-        let stale = self.now() - MAX_AGE / 2;
-        let stamp = snap.epoch() as u16;
+        let now = self.now();
+        let stale = now - MAX_AGE / 2;
+        let stamp = stamp_of(snap.epoch());
         let phase = (self.frame % RECOLOUR_FRAMES as u64) as usize * RUN;
         let turn = RUN * RECOLOUR_FRAMES;
         let (n, touched, moved) = self
@@ -621,16 +671,17 @@ impl RenderCache {
                 for (i, ((hit, &k), l)) in points.zip(&mut look[run]).enumerate() {
                     // A point off the image waits: the projection reports it stale once it
                     // shows again ([`RenderCache::project`]).
-                    if l.stamp == stamp || k == NONE {
+                    if l.stamp() == stamp || k == NONE {
                         continue;
                     }
-                    l.stamp = stamp;
+                    l.set_stamp(stamp);
                     touched += 1;
-                    if l.vd {
+                    if l.vd() {
                         // Its colour came from rays through the old solution.
-                        if l.born > stale {
-                            moved.push((l.born, (first + i) as u32));
-                            l.born = stale;
+                        let born = l.born(now);
+                        if born > stale {
+                            moved.push((born, (first + i) as u32));
+                            l.set_born(stale);
                         }
                     } else {
                         l.color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
@@ -670,7 +721,7 @@ impl RenderCache {
         self.born_count[slot] = 0;
         let mut kept = 0;
         for i in 0..self.len() {
-            if now - self.look[i].born >= MAX_AGE {
+            if self.look[i].age(now) >= MAX_AGE {
                 continue;
             }
             if kept != i {
@@ -694,7 +745,7 @@ impl RenderCache {
             b.clear();
         }
         for (i, l) in self.look.iter().enumerate() {
-            self.births[(l.born % MAX_AGE) as usize].push(i as u32);
+            self.births[(l.born(now) % MAX_AGE) as usize].push(i as u32);
         }
     }
 
@@ -757,7 +808,7 @@ impl RenderCache {
             zkey2.clear();
         }
         let (look, second, now) = (&self.look, &zkey2, self.now());
-        let stamp = self.epoch as u16;
+        let stamp = stamp_of(self.epoch);
         let (covered, stale) = self
             .zbuf
             .par_chunks_mut(CHUNK)
@@ -777,11 +828,11 @@ impl RenderCache {
                         covered += 1;
                         let i = key as u32 as usize;
                         let l = look[i];
-                        stale += (l.stamp != stamp) as usize;
+                        stale += (l.stamp() != stamp) as usize;
                         *o = Shown {
                             point: i as u32,
-                            age: (now - l.born) as u16,
-                            view_dependent: l.vd,
+                            age: l.age(now) as u16,
+                            view_dependent: l.vd(),
                         };
                         *color = l.color;
                         *z = f32::from_bits((key >> 32) as u32);
@@ -835,7 +886,7 @@ impl RenderCache {
                 std::array::from_fn(|a| self.born_count[((now - a as u32) % MAX_AGE) as usize]);
             for &slot in &slots {
                 if slot != usize::MAX {
-                    count[(now - self.look[slot].born) as usize] -= 1;
+                    count[self.look[slot].age(now) as usize] -= 1;
                 }
             }
             let (mut older, mut t) = (0, 0);
@@ -858,7 +909,7 @@ impl RenderCache {
                 let list = &mut self.births[(tick % MAX_AGE) as usize];
                 // Stale entries go for good: a point never returns to a tick but by being
                 // moved back, which lists it again.
-                list.retain(|&i| look[i as usize].born == tick);
+                list.retain(|&i| look[i as usize].born == tick as u16);
                 let out = if a > t { &mut old } else { &mut tied };
                 out.extend(list.iter().map(|&i| i as usize).filter(|&i| !taken[i]));
             }
@@ -897,14 +948,9 @@ impl RenderCache {
                 continue;
             }
             let h = f.hit;
-            let look = Look {
-                color: f.color,
-                born: now,
-                stamp: self.epoch as u16,
-                vd: h.view_dependent,
-            };
+            let look = Look::new(f.color, now, stamp_of(self.epoch), h.view_dependent);
             if slot < self.len() {
-                let old = self.look[slot].born;
+                let old = self.look[slot].born(now);
                 self.born_count[(old % MAX_AGE) as usize] -= 1;
                 (self.xs[slot], self.ys[slot], self.zs[slot]) = h.point.into();
                 self.look[slot] = look;
@@ -939,7 +985,7 @@ impl RenderCache {
             self.zbuf[k] = Shown {
                 point: i as u32,
                 age: 0,
-                view_dependent: self.look[i].vd,
+                view_dependent: self.look[i].vd(),
             };
             self.zcolor[k] = self.look[i].color;
             self.pix[i] = k as u32;
@@ -1578,6 +1624,28 @@ mod tests {
             }
             assert!(by3 > 0 && by7 > 0, "{w}x{h}: {by3} {by7}");
         }
+    }
+
+    /// A point's 16-bit birth gives its age and full tick across the wrap of its low bits,
+    /// and its stamp and view dependence share a word without touching each other.
+    #[test]
+    fn a_points_birth_and_stamp_survive_their_bits_wrapping() {
+        for born in [MAX_AGE, 65_530, 65_535, 65_536, 131_071, u32::MAX - MAX_AGE] {
+            for age in [0, 1, 7, MAX_AGE / 2, MAX_AGE - 1] {
+                let now = born + age;
+                let mut l = Look::new(Rgb::ONE, born, stamp_of(0x1_fffe), true);
+                assert_eq!(l.age(now), age, "born {born}, now {now}");
+                assert_eq!(l.born(now), born);
+                l.set_born(now - MAX_AGE / 2);
+                assert_eq!(l.age(now), MAX_AGE / 2);
+                assert!(l.vd());
+                assert_eq!(l.stamp(), 0x7ffe);
+                l.set_stamp(stamp_of(3));
+                assert_eq!((l.stamp(), l.vd()), (3, true));
+            }
+        }
+        let l = Look::new(Rgb::ONE, 5, stamp_of(u64::MAX), false);
+        assert_eq!((l.stamp(), l.vd()), (0x7fff, false));
     }
 
     #[test]
