@@ -52,6 +52,28 @@ fn level_of(p: f32) -> u16 {
     (p.clamp(0.0, 1.0) * (PRIORITY_LEVELS - 1) as f32) as u16
 }
 
+/// The level of a pixel never sampled and showing no point.
+const URGENT: u16 = (PRIORITY_LEVELS - 1) as u16;
+
+/// The levels of the priorities by age, looked up: computing them cost the priority pass
+/// a division and a conversion per pixel.
+struct Ranks {
+    /// A point of each age (frames), not view dependent and view dependent under motion:
+    /// its age over [`MAX_AGE`] (plus a half when view dependent), at most 0.99.
+    shown: [[u16; MAX_AGE as usize]; 2],
+    /// An empty pixel whose last sample, this many frames ago (up to [`MAX_AGE`]), saw
+    /// nothing: the same scale.
+    empty: [u16; MAX_AGE as usize + 1],
+}
+
+static RANKS: std::sync::LazyLock<Ranks> = std::sync::LazyLock::new(|| {
+    let age = |a: usize| a as f32 / MAX_AGE as f32;
+    Ranks {
+        shown: [0.0, 0.5].map(|vd| std::array::from_fn(|a| level_of((age(a) + vd).min(0.99)))),
+        empty: std::array::from_fn(|a| level_of(age(a).min(0.99))),
+    }
+});
+
 /// What a frame did.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct FrameStats {
@@ -1195,46 +1217,60 @@ impl RenderCache {
     /// chunks of pixels; returns the pixels per level.
     fn prioritise(&mut self, moving: bool) -> Vec<usize> {
         let frame = self.frame;
+        let ranks = &*RANKS;
+        let predicted = level_of(PREDICTED);
         let (zbuf, sampled_at, covered) = (&self.zbuf, &self.sampled_at, &self.covered);
+        // Four interleaved histograms: neighbours often share a level, and increments of
+        // one counter in a row wait on each other. Counts of 32 bits (64 KB for the four),
+        // one set per split of the pool's work rather than per chunk: a zeroed set of
+        // 128 KB per chunk of 16 k pixels had been a tenth of the pass's bytes.
         let hist = self
             .level
             .par_chunks_mut(CHUNK)
             .enumerate()
-            .map(|(c, out)| {
-                // Four interleaved histograms: neighbours often share a level, and
-                // increments of one counter in a row wait on each other.
-                let mut hist = vec![0usize; 4 * PRIORITY_LEVELS];
-                for (j, level) in out.iter_mut().enumerate() {
-                    let k = c * CHUNK + j;
-                    let p = zbuf[k];
-                    let mut pr = if p.point == NONE {
-                        // An empty pixel is urgent, unless its last sample saw nothing
-                        // (background): then it ages like a point on the same scale, or it
-                        // would take the budget from the scene's points.
-                        let at = sampled_at[k];
-                        if at == NEVER {
-                            1.0
+            .fold(
+                || vec![0u32; 4 * PRIORITY_LEVELS],
+                |mut hist, (c, out)| {
+                    for (j, level) in out.iter_mut().enumerate() {
+                        let k = c * CHUNK + j;
+                        let p = zbuf[k];
+                        let mut l = if p.point == NONE {
+                            // An empty pixel is urgent, unless its last sample saw nothing
+                            // (background): then it ages like a point on the same scale,
+                            // or it would take the budget from the scene's points.
+                            let at = sampled_at[k];
+                            if at == NEVER {
+                                URGENT
+                            } else {
+                                let age = (frame as u32).wrapping_sub(at).min(MAX_AGE);
+                                ranks.empty[age as usize]
+                            }
                         } else {
-                            ((frame as u32).wrapping_sub(at) as f32 / MAX_AGE as f32).min(0.99)
+                            let vd = moving && p.view_dependent;
+                            ranks.shown[vd as usize][usize::from(p.age).min(MAX_AGE as usize - 1)]
+                        };
+                        // Holes about to open under the moving camera (a still one
+                        // predicts only the background, which would take the whole budget).
+                        if moving && !covered[k].load(Ordering::Relaxed) {
+                            l = l.max(predicted);
                         }
-                    } else {
-                        let vd = if moving && p.view_dependent { 0.5 } else { 0.0 };
-                        (p.age as f32 / MAX_AGE as f32 + vd).min(0.99)
-                    };
-                    // Holes about to open under the moving camera (a still one predicts
-                    // only the background, which would take the whole budget).
-                    if moving && !covered[k].load(Ordering::Relaxed) {
-                        pr = pr.max(PREDICTED);
+                        *level = l;
+                        hist[(j % 4) * PRIORITY_LEVELS + l as usize] += 1;
                     }
-                    *level = level_of(pr);
-                    hist[(j % 4) * PRIORITY_LEVELS + *level as usize] += 1;
+                    hist
+                },
+            )
+            .map(|hist| {
+                let mut sum: Vec<usize> = hist[..PRIORITY_LEVELS]
+                    .iter()
+                    .map(|&n| n as usize)
+                    .collect();
+                for other in hist[PRIORITY_LEVELS..].chunks(PRIORITY_LEVELS) {
+                    sum.iter_mut()
+                        .zip(other)
+                        .for_each(|(a, &b)| *a += b as usize);
                 }
-                let (first, rest) = hist.split_at_mut(PRIORITY_LEVELS);
-                for other in rest.chunks(PRIORITY_LEVELS) {
-                    first.iter_mut().zip(other).for_each(|(a, b)| *a += b);
-                }
-                hist.truncate(PRIORITY_LEVELS);
-                hist
+                sum
             })
             .reduce_with(|mut a, b| {
                 a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
@@ -1646,6 +1682,19 @@ mod tests {
         }
         let l = Look::new(Rgb::ONE, 5, stamp_of(u64::MAX), false);
         assert_eq!((l.stamp(), l.vd()), (0x7fff, false));
+    }
+
+    /// The priority levels looked up by age are the rule's: age over [`MAX_AGE`], plus a
+    /// half for a view-dependent point under motion, at most 0.99.
+    #[test]
+    fn priority_ranks_follow_the_rule() {
+        for a in 0..MAX_AGE as usize {
+            let p = a as f32 / MAX_AGE as f32;
+            assert_eq!(RANKS.shown[0][a], level_of(p.min(0.99)));
+            assert_eq!(RANKS.shown[1][a], level_of((p + 0.5).min(0.99)));
+            assert_eq!(RANKS.empty[a], RANKS.shown[0][a]);
+        }
+        assert_eq!(RANKS.empty[MAX_AGE as usize], level_of(0.99));
     }
 
     #[test]
