@@ -15,7 +15,9 @@
 //! - [`render`]: camera, the reference path tracer, the flat render of a snapshot.
 //! - [`imaging`]: float images, EXR/PNG I/O, error metrics.
 //! - [`frontend`]: the command line; the one place that wires the parts together.
-#![forbid(unsafe_code)]
+// No unsafe code but one measured exception, allowed where it stands: the render cache's
+// prefetch hint (`rendercache::prefetch`).
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod accel;

@@ -431,6 +431,32 @@ impl Projector {
     }
 }
 
+/// Asks the processor to bring the cache line of `items[i]` in, ahead of a read, when `i`
+/// is in bounds; nothing else. The projection reads the points and the keys at random, and
+/// out-of-order execution alone kept too few of those misses in flight: along the Cornell
+/// walk (`walk_phases`, two threads) a hint 24 pixels ahead took the gather from 2.8-3.4 ms
+/// to 1.3-1.5 (a safe rewrite, the gather's loads in a loop of their own, to 1.9-2.4).
+#[inline(always)]
+fn prefetch<T>(items: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(item) = items.get(i) {
+        // SAFETY: a prefetch is only a hint: it never faults, changes no memory the program
+        // sees, and the pointer is that of an element. It is `unsafe` only as an intrinsic
+        // of the SSE feature, which every x86-64 processor has.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                (item as *const T).cast(),
+            );
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (items, i);
+}
+
+/// How far ahead (pixels or points) the projection's random reads are hinted ([`prefetch`]).
+const AHEAD: usize = 24;
+
 /// `v` rounded down, for `v` in [0, 2^22) (at an integer it may be one less, never below
 /// 0; any other `v` gives some number). The sum `(v - 0.5) + 1.5 * 2^23` lies in
 /// [2^23, 2^24), where the floats are the integers, so the addition rounds `v - 0.5` to the
@@ -805,6 +831,10 @@ impl RenderCache {
                     *d = z.to_bits();
                 }
                 for (j, (out, (&k, &d))) in px.iter_mut().zip(ks.iter().zip(&ds)).enumerate() {
+                    if j + AHEAD < m {
+                        // A point off the image hints the spare entry's line: already in.
+                        prefetch(keys, (ks[j + AHEAD] as usize).min(n));
+                    }
                     *out = k;
                     let slot = if k == NONE { n } else { k as usize };
                     let key = (d as u64) << 32 | (first + at + j) as u64;
@@ -842,6 +872,13 @@ impl RenderCache {
                 let (mut covered, mut stale) = (0, 0);
                 let entries = out.iter_mut().zip(colors).zip(depth).zip(keys);
                 for (j, (((o, color), z), &key)) in entries.enumerate() {
+                    if let Some(&ahead) = keys.get(j + AHEAD) {
+                        let ahead = second
+                            .get(c * CHUNK + j + AHEAD)
+                            .map_or(ahead, |&b| ahead.min(b));
+                        // An empty pixel's key names no point, and hints nothing.
+                        prefetch(look, ahead as u32 as usize);
+                    }
                     let key = second.get(c * CHUNK + j).map_or(key, |&b| key.min(b));
                     if key == u64::MAX {
                         *o = Shown::EMPTY;
