@@ -830,13 +830,14 @@ impl RenderCache {
                     *k = p;
                     *d = z.to_bits();
                 }
+                // A point off the image ([`NONE`], above every pixel) goes to the spare entry.
+                let slot_of = |k: u32| (k as usize).min(n);
                 for (j, (out, (&k, &d))) in px.iter_mut().zip(ks.iter().zip(&ds)).enumerate() {
                     if j + AHEAD < m {
-                        // A point off the image hints the spare entry's line: already in.
-                        prefetch(keys, (ks[j + AHEAD] as usize).min(n));
+                        prefetch(keys, slot_of(ks[j + AHEAD]));
                     }
                     *out = k;
-                    let slot = if k == NONE { n } else { k as usize };
+                    let slot = slot_of(k);
                     let key = (d as u64) << 32 | (first + at + j) as u64;
                     keys[slot] = keys[slot].min(key);
                 }
@@ -870,16 +871,17 @@ impl RenderCache {
             .enumerate()
             .map(|(c, (((out, colors), depth), keys))| {
                 let (mut covered, mut stale) = (0, 0);
-                let entries = out.iter_mut().zip(colors).zip(depth).zip(keys);
-                for (j, (((o, color), z), &key)) in entries.enumerate() {
-                    if let Some(&ahead) = keys.get(j + AHEAD) {
-                        let ahead = second
-                            .get(c * CHUNK + j + AHEAD)
-                            .map_or(ahead, |&b| ahead.min(b));
+                // The smaller of pixel j's keys from the two halves.
+                let merged = |j: usize| {
+                    let a = keys[j];
+                    second.get(c * CHUNK + j).map_or(a, |&b| a.min(b))
+                };
+                for (j, ((o, color), z)) in out.iter_mut().zip(colors).zip(depth).enumerate() {
+                    if j + AHEAD < keys.len() {
                         // An empty pixel's key names no point, and hints nothing.
-                        prefetch(look, ahead as u32 as usize);
+                        prefetch(look, merged(j + AHEAD) as u32 as usize);
                     }
-                    let key = second.get(c * CHUNK + j).map_or(key, |&b| key.min(b));
+                    let key = merged(j);
                     if key == u64::MAX {
                         *o = Shown::EMPTY;
                         *z = f32::INFINITY;
