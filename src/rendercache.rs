@@ -55,24 +55,16 @@ fn level_of(p: f32) -> u16 {
 /// The level of a pixel never sampled and showing no point.
 const URGENT: u16 = (PRIORITY_LEVELS - 1) as u16;
 
-/// The levels of the priorities by age, looked up: computing them cost the priority pass
-/// a division and a conversion per pixel.
-struct Ranks {
-    /// A point of each age (frames), not view dependent and view dependent under motion:
-    /// its age over [`MAX_AGE`] (plus a half when view dependent), at most 0.99.
-    shown: [[u16; MAX_AGE as usize]; 2],
-    /// An empty pixel whose last sample, this many frames ago (up to [`MAX_AGE`]), saw
-    /// nothing: the same scale.
-    empty: [u16; MAX_AGE as usize + 1],
-}
-
-static RANKS: std::sync::LazyLock<Ranks> = std::sync::LazyLock::new(|| {
-    let age = |a: usize| a as f32 / MAX_AGE as f32;
-    Ranks {
-        shown: [0.0, 0.5].map(|vd| std::array::from_fn(|a| level_of((age(a) + vd).min(0.99)))),
-        empty: std::array::from_fn(|a| level_of(age(a).min(0.99))),
-    }
-});
+/// The levels of the priorities by age (frames, up to [`MAX_AGE`]), looked up: computing
+/// them cost the priority pass a division and a conversion per pixel. Row 0: the age over
+/// [`MAX_AGE`], at most 0.99, the scale of a point and of an empty pixel whose last sample,
+/// that many frames ago, saw nothing (background); row 1: a view-dependent point's under
+/// motion, a half more.
+static RANKS: std::sync::LazyLock<[[u16; MAX_AGE as usize + 1]; 2]> =
+    std::sync::LazyLock::new(|| {
+        [0.0, 0.5]
+            .map(|vd| std::array::from_fn(|a| level_of((a as f32 / MAX_AGE as f32 + vd).min(0.99))))
+    });
 
 /// What a frame did.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -1282,11 +1274,11 @@ impl RenderCache {
                                 URGENT
                             } else {
                                 let age = (frame as u32).wrapping_sub(at).min(MAX_AGE);
-                                ranks.empty[age as usize]
+                                ranks[0][age as usize]
                             }
                         } else {
                             let vd = moving && p.view_dependent;
-                            ranks.shown[vd as usize][usize::from(p.age).min(MAX_AGE as usize - 1)]
+                            ranks[vd as usize][usize::from(p.age).min(MAX_AGE as usize)]
                         };
                         // Holes about to open under the moving camera (a still one
                         // predicts only the background, which would take the whole budget).
@@ -1299,21 +1291,20 @@ impl RenderCache {
                     hist
                 },
             )
+            .reduce_with(|mut a, b| {
+                a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+                a
+            })
+            // The four interleaved into one (a count is at most the pixels, 2^28).
             .map(|hist| {
-                let mut sum: Vec<usize> = hist[..PRIORITY_LEVELS]
-                    .iter()
-                    .map(|&n| n as usize)
-                    .collect();
-                for other in hist[PRIORITY_LEVELS..].chunks(PRIORITY_LEVELS) {
+                let (first, rest) = hist.split_at(PRIORITY_LEVELS);
+                let mut sum: Vec<usize> = first.iter().map(|&n| n as usize).collect();
+                for other in rest.chunks(PRIORITY_LEVELS) {
                     sum.iter_mut()
                         .zip(other)
                         .for_each(|(a, &b)| *a += b as usize);
                 }
                 sum
-            })
-            .reduce_with(|mut a, b| {
-                a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
-                a
             });
         let hist = hist.unwrap_or_else(|| vec![0; PRIORITY_LEVELS]);
         if self.stages {
@@ -1727,13 +1718,12 @@ mod tests {
     /// half for a view-dependent point under motion, at most 0.99.
     #[test]
     fn priority_ranks_follow_the_rule() {
-        for a in 0..MAX_AGE as usize {
+        for a in 0..=MAX_AGE as usize {
             let p = a as f32 / MAX_AGE as f32;
-            assert_eq!(RANKS.shown[0][a], level_of(p.min(0.99)));
-            assert_eq!(RANKS.shown[1][a], level_of((p + 0.5).min(0.99)));
-            assert_eq!(RANKS.empty[a], RANKS.shown[0][a]);
+            assert_eq!(RANKS[0][a], level_of(p.min(0.99)));
+            assert_eq!(RANKS[1][a], level_of((p + 0.5).min(0.99)));
         }
-        assert_eq!(RANKS.empty[MAX_AGE as usize], level_of(0.99));
+        assert_eq!(RANKS[0][MAX_AGE as usize], level_of(0.99));
     }
 
     #[test]
