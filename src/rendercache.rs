@@ -1149,31 +1149,44 @@ impl RenderCache {
             .par_chunks_mut(w)
             .enumerate()
             .map_init(Vec::new, |cols, (y, row)| {
-                let (mut filled, mut empty, mut fresh) = (0, 0, 0);
                 occ.columns(y, cols);
-                for (x, px) in row.iter_mut().enumerate() {
-                    let k = y * w + x;
-                    if zbuf[k].point != NONE {
-                        *px = zcolor[k];
-                        fresh += (u32::from(zbuf[k].age) < FRESH_AGE) as usize;
-                    } else {
-                        // A pixel whose recent sample saw nothing (background) is fresh.
-                        let at = sampled_at[k];
-                        fresh +=
-                            (at != NEVER && (frame as u32).wrapping_sub(at) < FRESH_AGE) as usize;
-                        match occ.fill(depth, zcolor, cols, (x, y)) {
+                let at = y * w;
+                let (shown, colors) = (&zbuf[at..][..w], &zcolor[at..][..w]);
+                // Every pixel takes its point's colour first, and the holes are then
+                // visited from the occupancy bits: branching on each pixel's emptiness
+                // mispredicted at every edge of the holes, a third of the pixels in a walk
+                // forward. A pixel whose recent sample saw nothing (background) is fresh.
+                let mut fresh = 0;
+                for ((px, (s, c)), &at) in row
+                    .iter_mut()
+                    .zip(shown.iter().zip(colors))
+                    .zip(&sampled_at[at..][..w])
+                {
+                    *px = *c;
+                    let seen = at != NEVER && (frame as u32).wrapping_sub(at) < FRESH_AGE;
+                    let young = u32::from(s.age) < FRESH_AGE;
+                    fresh += if s.point == NONE { seen } else { young } as usize;
+                }
+                let (mut filled, mut empty) = (0, 0);
+                for (i, mut holes) in occ.holes(y).enumerate() {
+                    while holes != 0 {
+                        let x = 64 * i + holes.trailing_zeros() as usize;
+                        holes &= holes - 1;
+                        debug_assert_eq!(shown[x].point, NONE);
+                        row[x] = match occ.fill(depth, zcolor, cols, (x, y)) {
                             Some(c) => {
-                                *px = c;
                                 filled += 1;
+                                c
                             }
                             None => {
-                                *px = Rgb::ZERO;
                                 empty += 1;
+                                Rgb::ZERO
                             }
-                        }
+                        };
                     }
-                    if still {
-                        let a = accum[k];
+                }
+                if still {
+                    for (px, a) in row.iter_mut().zip(&accum[at..][..w]) {
                         if a.view == view && a.n > 0 {
                             *px = a.sum / a.n as f32;
                         }
@@ -1508,6 +1521,17 @@ impl Occupancy {
         }
     }
 
+    /// Row `y`'s words with the bits of the pixels that show no point set (none past the
+    /// row's end).
+    fn holes(&self, y: usize) -> impl Iterator<Item = u64> + '_ {
+        let row = &self.words[y * self.per_row..][..self.per_row];
+        let tail = self.w % 64;
+        row.iter().enumerate().map(move |(i, &word)| {
+            let last = i + 1 == self.per_row && tail != 0;
+            !word & if last { (1 << tail) - 1 } else { u64::MAX }
+        })
+    }
+
     fn into_words(self) -> Vec<u64> {
         self.words
     }
@@ -1553,11 +1577,52 @@ impl Occupancy {
     fn fill(&self, depth: &[f32], zcolor: &[Rgb], cols: &[u64], at: (usize, usize)) -> Option<Rgb> {
         let code = Occupancy::window(cols, at.0);
         if code & WINDOW3 != 0 {
+            let (x, y) = at;
+            if (1..self.w - 1).contains(&x) && (1..self.h - 1).contains(&y) {
+                return Some(self.mean3(depth, zcolor, y * self.w + x));
+            }
             // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
             self.window_mean(depth, zcolor, at, code & WINDOW3, |d| [4.0, 2.0, 1.0][d])
         } else {
             self.window_mean(depth, zcolor, at, code, |_| 1.0)
         }
+    }
+
+    /// [`Occupancy::window_mean`] of the 3x3 window around pixel `k`, which lies off the
+    /// image's border and has a neighbour that shows a point, without a branch: all nine
+    /// pixels are read (the hole itself and the other empty ones have an infinite depth,
+    /// beyond any limit) and those past the limit add zeros, in the same order, so the
+    /// colour is the same to the bit. Looping over the window's bits mispredicted at the
+    /// end of each loop, and took 60 ns a hole along a walk forward, where a third of the
+    /// pixels are holes.
+    #[inline]
+    fn mean3(&self, depth: &[f32], zcolor: &[Rgb], k: usize) -> Rgb {
+        let w = self.w;
+        // Column by column, as the bits run.
+        let at = [
+            k - w - 1,
+            k - 1,
+            k + w - 1,
+            k - w,
+            k,
+            k + w,
+            k - w + 1,
+            k + 1,
+            k + w + 1,
+        ];
+        const WEIGHT: [f32; 9] = [1.0, 2.0, 1.0, 2.0, 4.0, 2.0, 1.0, 2.0, 1.0];
+        let near = at.iter().fold(f32::INFINITY, |m, &k| m.min(depth[k]));
+        let limit = near * (1.0 + DEPTH_TOLERANCE);
+        let (mut sum, mut wsum) = (Rgb::ZERO, 0.0f32);
+        for (&k, wt) in at.iter().zip(WEIGHT) {
+            // A product with a zero weight, not a selection of the colour, which compiled
+            // to a branch around its load. Every colour is finite (an empty pixel's is one
+            // left over), so a pixel past the limit adds +0.
+            let wt = if depth[k] <= limit { wt } else { 0.0 };
+            sum += zcolor[k] * wt;
+            wsum += wt;
+        }
+        sum / wsum
     }
 
     /// The weighted mean colour of the points in `code` (bits of the window around `at`,
