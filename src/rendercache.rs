@@ -200,11 +200,12 @@ pub struct RenderCache {
     raw: Vec<Rgb>,
     culled: Vec<Rgb>,
     priority_image: Vec<Rgb>,
-    /// Scratch buffers kept between frames to reuse their allocations: the predicted
-    /// camera's coverage, the depth cull's row sums next to its bands, and the hole
-    /// filling's occupancy bits (bit x of row y set when pixel (x, y) shows a point;
-    /// [`Occupancy`]).
+    /// Per pixel: covered by a point shown now under the predicted camera (set by
+    /// [`RenderCache::predict_coverage`], read only in the frame it ran, a moving one).
     covered: Vec<AtomicBool>,
+    /// Scratch buffers kept between frames to reuse their allocations: the depth cull's
+    /// row sums next to its bands, and the hole filling's occupancy bits (bit x of row y
+    /// set when pixel (x, y) shows a point; [`Occupancy`]).
     cull_edges: Vec<(f32, i32)>,
     occupied: Vec<u64>,
     /// Per point: replaced in place this frame (not a candidate for eviction).
@@ -514,7 +515,7 @@ impl RenderCache {
             raw: Vec::new(),
             culled: Vec::new(),
             priority_image: Vec::new(),
-            covered: Vec::new(),
+            covered: (0..n).map(|_| AtomicBool::new(false)).collect(),
             cull_edges: Vec::new(),
             occupied: Vec::new(),
             taken: Vec::new(),
@@ -807,6 +808,8 @@ impl RenderCache {
         let scatter = |keys: &mut Vec<u64>, first: usize, pix: &mut [u32]| {
             keys.clear();
             keys.resize(n + 1, u64::MAX);
+            // A slice, so that the stores leave its pointer and length in registers.
+            let keys = &mut keys[..];
             let (xs, ys, zs) = (&self.xs[first..], &self.ys[first..], &self.zs[first..]);
             let (mut ks, mut ds) = ([0u32; BLOCK], [0u32; BLOCK]);
             for (b, px) in pix.chunks_mut(BLOCK).enumerate() {
@@ -852,7 +855,7 @@ impl RenderCache {
             scatter(&mut zkey, 0, pix_a);
             zkey2.clear();
         }
-        let (look, second, now) = (&self.look, &zkey2, self.now());
+        let (look, second, now) = (&self.look[..], &zkey2[..], self.now());
         let stamp = stamp_of(self.epoch);
         let (covered, stale) = self
             .zbuf
@@ -1094,20 +1097,23 @@ impl RenderCache {
                             below.copy_from_slice(&edges[(2 * b + 1) * w..][..w]);
                         }
                         let (first, last) = (y == 0, y + 1 == h);
+                        // Zipped slices, not indices into the vectors: the stores to the
+                        // row would otherwise reload their pointers at every pixel.
+                        let sums = mid.iter().zip(above.iter()).zip(below.iter());
                         let row = depth[r * w..][..w].iter_mut().zip(&mut zbuf[r * w..][..w]);
-                        for (x, (z, shown)) in row.enumerate() {
+                        for ((z, shown), ((m, a), b)) in row.zip(sums) {
                             if !z.is_finite() {
                                 continue;
                             }
                             // The centre is in its own row's sum: take it out.
-                            let (mut sum, mut n) = (mid[x].0 - *z, mid[x].1 - 1);
+                            let (mut sum, mut n) = (m.0 - *z, m.1 - 1);
                             if !first {
-                                sum += above[x].0;
-                                n += above[x].1;
+                                sum += a.0;
+                                n += a.1;
                             }
                             if !last {
-                                sum += below[x].0;
-                                n += below[x].1;
+                                sum += b.0;
+                                n += b.1;
                             }
                             if n > 0 && *z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
                                 *z = f32::INFINITY;
@@ -1141,8 +1147,8 @@ impl RenderCache {
     fn interpolate(&mut self) -> (usize, usize, f64) {
         let (w, h) = (self.width as usize, self.height as usize);
         let occ = Occupancy::build(&self.depth, w, h, std::mem::take(&mut self.occupied));
-        let (zbuf, zcolor, depth) = (&self.zbuf, &self.zcolor, &self.depth);
-        let (accum, sampled_at) = (&self.accum, &self.sampled_at);
+        let (zbuf, zcolor, depth) = (&self.zbuf[..], &self.zcolor[..], &self.depth[..]);
+        let (accum, sampled_at) = (&self.accum[..], &self.sampled_at[..]);
         let (still, view, frame) = (self.still, self.view, self.frame);
         let counts: Vec<(usize, usize, usize)> = self
             .image
@@ -1210,13 +1216,9 @@ impl RenderCache {
     /// a hole is predicted and sampled, which costs a sample but shows nothing wrong.
     fn predict_coverage(&mut self, rig: &CameraRig, next: &CameraRig) {
         let (w, h) = (self.width as usize, self.height as usize);
-        if self.covered.len() != w * h {
-            self.covered = (0..w * h).map(|_| AtomicBool::new(false)).collect();
-        } else {
-            self.covered
-                .par_chunks(CHUNK)
-                .for_each(|c| c.iter().for_each(|a| a.store(false, Ordering::Relaxed)));
-        }
+        self.covered
+            .par_chunks(CHUNK)
+            .for_each(|c| c.iter().for_each(|a| a.store(false, Ordering::Relaxed)));
         let ahead = Projector::new(next);
         let aspect = w as f32 / h as f32;
         let (sx, sy) = (
@@ -1236,7 +1238,7 @@ impl RenderCache {
         // Rows in parallel: marks from different rows may land on one pixel, so the marks
         // are atomic (plain stores on x86; nothing is read back until the pass is over).
         // Empty pixels have an infinite depth and land nowhere (NaN or behind).
-        let covered = &self.covered;
+        let covered = &self.covered[..];
         self.depth.par_chunks(w).enumerate().for_each(|(y, row)| {
             let b = rig.tan_half - (y as f32 + 0.5) * sy;
             let base = rig.forward + b * rig.up;
@@ -1274,28 +1276,36 @@ impl RenderCache {
             .enumerate()
             .fold(
                 || vec![0u32; 4 * PRIORITY_LEVELS],
-                |mut hist, (c, out)| {
-                    for (j, level) in out.iter_mut().enumerate() {
-                        let k = c * CHUNK + j;
-                        let p = zbuf[k];
-                        let mut l = if p.point == NONE {
-                            // An empty pixel is urgent, unless its last sample saw nothing
-                            // (background): then it ages like a point on the same scale,
-                            // or it would take the budget from the scene's points.
-                            let at = sampled_at[k];
-                            if at == NEVER {
-                                URGENT
-                            } else {
-                                let age = (frame as u32).wrapping_sub(at).min(MAX_AGE);
-                                ranks[0][age as usize]
-                            }
+                move |mut hist, (c, out)| {
+                    // The chunk's slices, zipped: indexing the captured vectors reloaded
+                    // their pointers and lengths at every pixel, as the stores to the
+                    // histogram might have changed them.
+                    let at = c * CHUNK;
+                    let n = out.len();
+                    let pixels = zbuf[at..][..n]
+                        .iter()
+                        .zip(&sampled_at[at..][..n])
+                        .zip(&covered[at..][..n]);
+                    for (j, (level, ((p, &seen), covered))) in
+                        out.iter_mut().zip(pixels).enumerate()
+                    {
+                        // An empty pixel is urgent, unless its last sample saw nothing
+                        // (background): then it ages like a point on the same scale, or it
+                        // would take the budget from the scene's points. Both levels are
+                        // looked up and one is kept, without a branch: a branch on the
+                        // pixel's emptiness mispredicted at every hole's edge.
+                        let unseen = (frame as u32).wrapping_sub(seen).min(MAX_AGE);
+                        let background = if seen == NEVER {
+                            URGENT
                         } else {
-                            let vd = moving && p.view_dependent;
-                            ranks[vd as usize][usize::from(p.age).min(MAX_AGE as usize)]
+                            ranks[0][unseen as usize]
                         };
+                        let vd = moving & p.view_dependent;
+                        let shown = ranks[vd as usize][usize::from(p.age).min(MAX_AGE as usize)];
+                        let mut l = if p.point == NONE { background } else { shown };
                         // Holes about to open under the moving camera (a still one
                         // predicts only the background, which would take the whole budget).
-                        if moving && !covered[k].load(Ordering::Relaxed) {
+                        if moving & !covered.load(Ordering::Relaxed) {
                             l = l.max(predicted);
                         }
                         *level = l;
