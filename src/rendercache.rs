@@ -206,7 +206,7 @@ pub struct RenderCache {
     /// Scratch buffers kept between frames to reuse their allocations: the depth cull's
     /// row sums next to its bands, and the hole filling's occupancy bits (bit x of row y
     /// set when pixel (x, y) shows a point; [`Occupancy`]).
-    cull_edges: Vec<(f32, i32)>,
+    cull_edges: Vec<RowSums>,
     occupied: Vec<u64>,
     /// Per point: replaced in place this frame (not a candidate for eviction).
     taken: Vec<bool>,
@@ -333,22 +333,60 @@ impl Shown {
 /// Rows per band of the depth cull ([`RenderCache::cull`]).
 const CULL_BAND: usize = 16;
 
-/// The sums of each pixel's depth with its left and right neighbours' in `row`, and the
-/// counts of those that show a point (empty pixels, of infinite depth, add nothing).
-fn row_sums(row: &[f32], sums: &mut [(f32, i32)]) {
-    let term = |z: f32| if z.is_finite() { (z, 1) } else { (0.0, 0) };
-    let add = |a: (f32, i32), b: (f32, i32)| (a.0 + b.0, a.1 + b.1);
+/// The sums of each pixel's depth with its left and right neighbours' in `row`, into
+/// `sums`, and the counts of those that show a point, into `counts` (empty pixels, of
+/// infinite depth, add nothing). Counts are small integers, exact as floats, so that the
+/// cull's arithmetic runs in one type and its loops vectorise.
+fn row_sums(row: &[f32], sums: &mut [f32], counts: &mut [f32]) {
+    let term = |z: f32| if z.is_finite() { (z, 1.0) } else { (0.0, 0.0) };
     let w = row.len();
-    let mut prev = (0.0, 0);
-    let mut here = term(row[0]);
-    for (x, s) in sums.iter_mut().enumerate() {
-        let next = if x + 1 < w {
-            term(row[x + 1])
-        } else {
-            (0.0, 0)
-        };
-        *s = add(add(prev, here), next);
-        (prev, here) = (here, next);
+    // (left + centre) + right, the left and right of the ends being zeros.
+    let three =
+        |l: (f32, f32), c: (f32, f32), r: (f32, f32)| ((l.0 + c.0) + r.0, (l.1 + c.1) + r.1);
+    let zero = (0.0, 0.0);
+    if w == 1 {
+        (sums[0], counts[0]) = three(zero, term(row[0]), zero);
+        return;
+    }
+    (sums[0], counts[0]) = three(zero, term(row[0]), term(row[1]));
+    (sums[w - 1], counts[w - 1]) = three(term(row[w - 2]), term(row[w - 1]), zero);
+    let inner = sums[1..w - 1].iter_mut().zip(&mut counts[1..w - 1]);
+    let taps = row[..w - 2].iter().zip(&row[1..w - 1]).zip(&row[2..]);
+    for ((s, n), ((&l, &c), &r)) in inner.zip(taps) {
+        (*s, *n) = three(term(l), term(c), term(r));
+    }
+}
+
+/// One row's depth sums and counts ([`row_sums`]), or zeros for a row off the image.
+#[derive(Clone, Default)]
+struct RowSums {
+    sums: Vec<f32>,
+    counts: Vec<f32>,
+}
+
+impl RowSums {
+    fn zeros(w: usize) -> Self {
+        RowSums {
+            sums: vec![0.0; w],
+            counts: vec![0.0; w],
+        }
+    }
+
+    fn of(&mut self, row: &[f32]) {
+        row_sums(row, &mut self.sums, &mut self.counts);
+    }
+}
+
+/// Marks in `far` the pixels of `row` that show a point much farther than the mean depth
+/// of the neighbours that show one, from the sums of the rows above, at and below it
+/// (taken before the row's cull; the centre is in its own row's sum and is taken out).
+fn far_points(row: &[f32], [above, mid, below]: [&RowSums; 3], far: &mut [bool]) {
+    let sums = mid.sums.iter().zip(&above.sums).zip(&below.sums);
+    let counts = mid.counts.iter().zip(&above.counts).zip(&below.counts);
+    for ((f, &z), (((m, a), b), ((mn, an), bn))) in far.iter_mut().zip(row).zip(sums.zip(counts)) {
+        let sum = ((m - z) + a) + b;
+        let n = ((mn - 1.0) + an) + bn;
+        *f = z.is_finite() & (n > 0.0) & (z > (sum / n) * (1.0 + DEPTH_TOLERANCE));
     }
 }
 
@@ -1057,15 +1095,18 @@ impl RenderCache {
     /// then three of them per pixel. Bands of [`CULL_BAND`] rows run in parallel, each
     /// keeping the sums of three rows: a row's sums are taken before the row is culled,
     /// and the rows just outside each band (which another band culls) first. An image of
-    /// row sums, written and read again, was 2.4 MB a frame at 640x480.
+    /// row sums, written and read again, was 2.4 MB a frame at 640x480. Sums and counts
+    /// are kept apart, as floats, and the test is arithmetic alone ([`far_points`]), so
+    /// that the compiler vectorises both loops: with (sum, count) pairs and a branch per
+    /// pixel the pass took 2.0 ms of a frame along a walk forward, and now takes 0.3-0.5.
     fn cull(&mut self) -> usize {
         let (w, h) = (self.width as usize, self.height as usize);
         let bands = h.div_ceil(CULL_BAND);
         // Per band: the sums of the rows above and below it (zeros off the image).
         let depth = &self.depth;
         let mut edges = std::mem::take(&mut self.cull_edges);
-        edges.resize(2 * bands * w, (0.0, 0));
-        edges.par_chunks_mut(w).enumerate().for_each(|(e, sums)| {
+        edges.resize_with(2 * bands, || RowSums::zeros(w));
+        edges.par_iter_mut().enumerate().for_each(|(e, sums)| {
             let (b, below) = (e / 2, e % 2 == 1);
             let y = if below {
                 (b + 1) * CULL_BAND
@@ -1073,53 +1114,39 @@ impl RenderCache {
                 (b * CULL_BAND).wrapping_sub(1)
             };
             if y < h {
-                row_sums(&depth[y * w..][..w], sums);
+                sums.of(&depth[y * w..][..w]);
+            } else {
+                *sums = RowSums::zeros(w);
             }
         });
+        let bounds = &edges[..];
         let culled = self
             .depth
             .par_chunks_mut(CULL_BAND * w)
             .zip(self.zbuf.par_chunks_mut(CULL_BAND * w))
             .enumerate()
             .map_init(
-                || [(); 3].map(|_| vec![(0.0, 0); w]),
-                |[above, mid, below], (b, (depth, zbuf))| {
-                    let y0 = b * CULL_BAND;
+                || ([(); 3].map(|_| RowSums::zeros(w)), vec![false; w]),
+                |([above, mid, below], far), (b, (depth, zbuf))| {
                     let rows = depth.len() / w;
-                    above.copy_from_slice(&edges[2 * b * w..][..w]);
-                    row_sums(&depth[..w], mid);
+                    above.clone_from(&bounds[2 * b]);
+                    mid.of(&depth[..w]);
                     let mut culled = 0;
                     for r in 0..rows {
-                        let y = y0 + r;
                         if r + 1 < rows {
-                            row_sums(&depth[(r + 1) * w..][..w], below);
+                            below.of(&depth[(r + 1) * w..][..w]);
                         } else {
-                            below.copy_from_slice(&edges[(2 * b + 1) * w..][..w]);
+                            below.clone_from(&bounds[2 * b + 1]);
                         }
-                        let (first, last) = (y == 0, y + 1 == h);
-                        // Zipped slices, not indices into the vectors: the stores to the
-                        // row would otherwise reload their pointers at every pixel.
-                        let sums = mid.iter().zip(above.iter()).zip(below.iter());
-                        let row = depth[r * w..][..w].iter_mut().zip(&mut zbuf[r * w..][..w]);
-                        for ((z, shown), ((m, a), b)) in row.zip(sums) {
-                            if !z.is_finite() {
-                                continue;
-                            }
-                            // The centre is in its own row's sum: take it out.
-                            let (mut sum, mut n) = (m.0 - *z, m.1 - 1);
-                            if !first {
-                                sum += a.0;
-                                n += a.1;
-                            }
-                            if !last {
-                                sum += b.0;
-                                n += b.1;
-                            }
-                            if n > 0 && *z > (sum / n as f32) * (1.0 + DEPTH_TOLERANCE) {
-                                *z = f32::INFINITY;
-                                *shown = Shown::EMPTY;
-                                culled += 1;
-                            }
+                        let row = &mut depth[r * w..][..w];
+                        far_points(row, [&*above, &*mid, &*below], far);
+                        // The few points found are removed after the arithmetic, which
+                        // then runs without a branch and vectorises.
+                        let shown = &mut zbuf[r * w..][..w];
+                        for ((z, s), _) in row.iter_mut().zip(shown).zip(&*far).filter(|p| *p.1) {
+                            *z = f32::INFINITY;
+                            *s = Shown::EMPTY;
+                            culled += 1;
                         }
                         // Rotate: the next row's above is this row's sums, taken before its cull.
                         std::mem::swap(above, mid);
