@@ -55,16 +55,42 @@ fn level_of(p: f32) -> u16 {
 /// The level of a pixel never sampled and showing no point.
 const URGENT: u16 = (PRIORITY_LEVELS - 1) as u16;
 
-/// The levels of the priorities by age (frames, up to [`MAX_AGE`]), looked up: computing
-/// them cost the priority pass a division and a conversion per pixel. Row 0: the age over
-/// [`MAX_AGE`], at most 0.99, the scale of a point and of an empty pixel whose last sample,
-/// that many frames ago, saw nothing (background); row 1: a view-dependent point's under
-/// motion, a half more.
-static RANKS: std::sync::LazyLock<[[u16; MAX_AGE as usize + 1]; 2]> =
-    std::sync::LazyLock::new(|| {
-        [0.0, 0.5]
-            .map(|vd| std::array::from_fn(|a| level_of((a as f32 / MAX_AGE as f32 + vd).min(0.99))))
-    });
+/// The level of a pixel's priority: the age of its point over [`MAX_AGE`] (at most 0.99),
+/// a half more for a view-dependent point under a moving camera; for an empty pixel, the
+/// frames since its last sample saw nothing (background) on the same scale, or
+/// [`URGENT`] if it was never sampled; and at least [`PREDICTED`]'s level for a pixel
+/// about to open under the moving camera (`covered` false; a still camera predicts only
+/// the background, which would take the whole budget). `point` and `tag` are the pixel's
+/// [`RenderCache::zbuf`] and [`RenderCache::zage`] entries, `seen` the frame of its last
+/// sample. The cases are computed alike and one kept, with no branch, no table and no
+/// float, so that the pass over the pixels vectorises: branching on the pixel's emptiness
+/// mispredicted at every hole's edge, and levels looked up from a table kept the pass
+/// scalar (with the prediction and the choice, the priority took 3.1-3.9 ms of a frame
+/// along a walk forward, and now takes 2.2-3.1).
+#[inline(always)]
+fn priority_level(point: u32, tag: u16, seen: u32, covered: bool, frame: u32, moving: bool) -> u16 {
+    let empty = point == NONE;
+    let unseen = frame.wrapping_sub(seen).min(MAX_AGE);
+    let shown = u32::from(tag & !VIEW_DEPENDENT).min(MAX_AGE);
+    let age = if empty { unseen } else { shown };
+    let vd = moving & !empty & (tag & VIEW_DEPENDENT != 0);
+    // `level_of(min(age / MAX_AGE + vd / 2, 0.99))` in integers (the levels per frame of
+    // age are 4095 / 240 = 273 / 16): the float's clamp and conversion kept the loop
+    // scalar. The test checks every age against [`level_of`].
+    let scaled = (age + if vd { MAX_AGE / 2 } else { 0 }) * LEVELS_PER_16_FRAMES / 16;
+    let mut l = scaled.min(u32::from(level_of(0.99)));
+    if empty & (seen == NEVER) {
+        l = u32::from(URGENT);
+    }
+    if moving & !covered {
+        l = l.max(u32::from(level_of(PREDICTED)));
+    }
+    l as u16
+}
+
+/// Priority levels per 16 frames of age.
+const LEVELS_PER_16_FRAMES: u32 = 273;
+const _: () = assert!(LEVELS_PER_16_FRAMES * MAX_AGE == 16 * (PRIORITY_LEVELS as u32 - 1));
 
 /// What a frame did.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -168,9 +194,14 @@ pub struct RenderCache {
     /// where none is), apart from the rest of the entry: the depth cull, the predicted
     /// holes and the hole filling's occupancy read only depths.
     depth: Vec<f32>,
-    /// Per pixel: the point shown and what the later passes read of it (so that they read
-    /// the z-buffer in order, not the points at random).
-    zbuf: Vec<Shown>,
+    /// Per pixel: the index of the point shown ([`NONE`] where none is, with an infinite
+    /// depth).
+    zbuf: Vec<u32>,
+    /// Per pixel: what the later passes read of the point shown, so that they read the
+    /// z-buffer in order, not the points at random: its age (frames, below [`MAX_AGE`]),
+    /// with [`VIEW_DEPENDENT`] set for a view-dependent one ([`tag_of`]); anything where
+    /// no point is. Apart from the indices, so that the priority's arithmetic vectorises.
+    zage: Vec<u16>,
     /// Per pixel: the colour of the point shown (left over where none is), apart from the
     /// rest of the entry: the priority reads the entries of every pixel and no colour, and
     /// along the Cornell walk the 12 bytes of colour in each entry were 3.7 MB of its 6.1 MB
@@ -312,22 +343,12 @@ struct Accum {
     view: u32,
 }
 
-/// A pixel's entry in the z-buffer, but for its depth and colour (8 bytes).
-#[derive(Clone, Copy, Debug)]
-struct Shown {
-    /// The point's index ([`NONE`] when empty, with an infinite depth).
-    point: u32,
-    /// Frames (below [`MAX_AGE`]).
-    age: u16,
-    view_dependent: bool,
-}
-
-impl Shown {
-    const EMPTY: Shown = Shown {
-        point: NONE,
-        age: 0,
-        view_dependent: false,
-    };
+/// A shown point's entry in [`RenderCache::zage`]: its age (below [`MAX_AGE`]) and
+/// whether it is view dependent.
+#[inline(always)]
+fn tag_of(age: u32, vd: bool) -> u16 {
+    debug_assert!(age < MAX_AGE);
+    age as u16 | if vd { VIEW_DEPENDENT } else { 0 }
 }
 
 /// Rows per band of the depth cull ([`RenderCache::cull`]).
@@ -540,7 +561,8 @@ impl RenderCache {
             epoch: 0,
             clean_turns: 0,
             depth: vec![f32::INFINITY; n],
-            zbuf: vec![Shown::EMPTY; n],
+            zbuf: vec![NONE; n],
+            zage: vec![0; n],
             zcolor: vec![Rgb::ZERO; n],
             image: vec![Rgb::ZERO; n],
             level: vec![0; n],
@@ -585,7 +607,7 @@ impl RenderCache {
     /// Empties pixel `k` of the z-buffer.
     fn clear_pixel(&mut self, k: usize) {
         self.depth[k] = f32::INFINITY;
-        self.zbuf[k] = Shown::EMPTY;
+        self.zbuf[k] = NONE;
     }
 
     /// One frame seen from `rig`, with `next` the camera extrapolated one frame ahead;
@@ -898,36 +920,35 @@ impl RenderCache {
         let (covered, stale) = self
             .zbuf
             .par_chunks_mut(CHUNK)
+            .zip(self.zage.par_chunks_mut(CHUNK))
             .zip(self.zcolor.par_chunks_mut(CHUNK))
             .zip(self.depth.par_chunks_mut(CHUNK))
             .zip(zkey[..n].par_chunks(CHUNK))
             .enumerate()
-            .map(|(c, (((out, colors), depth), keys))| {
+            .map(|(c, ((((out, tags), colors), depth), keys))| {
                 let (mut covered, mut stale) = (0, 0);
                 // The smaller of pixel j's keys from the two halves.
                 let merged = |j: usize| {
                     let a = keys[j];
                     second.get(c * CHUNK + j).map_or(a, |&b| a.min(b))
                 };
-                for (j, ((o, color), z)) in out.iter_mut().zip(colors).zip(depth).enumerate() {
+                let pixels = out.iter_mut().zip(tags).zip(colors).zip(depth);
+                for (j, (((o, tag), color), z)) in pixels.enumerate() {
                     if j + AHEAD < keys.len() {
                         // An empty pixel's key names no point, and hints nothing.
                         prefetch(look, merged(j + AHEAD) as u32 as usize);
                     }
                     let key = merged(j);
                     if key == u64::MAX {
-                        *o = Shown::EMPTY;
+                        *o = NONE;
                         *z = f32::INFINITY;
                     } else {
                         covered += 1;
                         let i = key as u32 as usize;
                         let l = look[i];
                         stale += (l.stamp() != stamp) as usize;
-                        *o = Shown {
-                            point: i as u32,
-                            age: l.age(now) as u16,
-                            view_dependent: l.vd(),
-                        };
+                        *o = i as u32;
+                        *tag = tag_of(l.age(now), l.vd());
                         *color = l.color;
                         *z = f32::from_bits((key >> 32) as u32);
                     }
@@ -943,7 +964,7 @@ impl RenderCache {
     fn zbuf_colours(&self) -> Vec<Rgb> {
         let shown = self.zbuf.iter().zip(&self.zcolor);
         shown
-            .map(|(s, &c)| if s.point == NONE { Rgb::ZERO } else { c })
+            .map(|(&s, &c)| if s == NONE { Rgb::ZERO } else { c })
             .collect()
     }
 
@@ -961,7 +982,7 @@ impl RenderCache {
         self.taken.resize(len, false);
         let mut homeless = Vec::new();
         for (j, f) in fresh.iter().enumerate() {
-            let shown = self.zbuf[f.pix as usize].point;
+            let shown = self.zbuf[f.pix as usize];
             if !f.from_next && shown != NONE {
                 slots[j] = shown as usize;
                 self.taken[shown as usize] = true;
@@ -1027,7 +1048,7 @@ impl RenderCache {
             for i in victims {
                 others.push(i);
                 let k = self.pix[i];
-                if k != NONE && self.zbuf[k as usize].point == i as u32 {
+                if k != NONE && self.zbuf[k as usize] == i as u32 {
                     self.clear_pixel(k as usize);
                 }
             }
@@ -1076,11 +1097,8 @@ impl RenderCache {
             }
             let k = k as usize;
             self.depth[k] = z;
-            self.zbuf[k] = Shown {
-                point: i as u32,
-                age: 0,
-                view_dependent: self.look[i].vd(),
-            };
+            self.zbuf[k] = i as u32;
+            self.zage[k] = tag_of(0, self.look[i].vd());
             self.zcolor[k] = self.look[i].color;
             self.pix[i] = k as u32;
             if self.stages {
@@ -1145,7 +1163,7 @@ impl RenderCache {
                         let shown = &mut zbuf[r * w..][..w];
                         for ((z, s), _) in row.iter_mut().zip(shown).zip(&*far).filter(|p| *p.1) {
                             *z = f32::INFINITY;
-                            *s = Shown::EMPTY;
+                            *s = NONE;
                             culled += 1;
                         }
                         // Rotate: the next row's above is this row's sums, taken before its cull.
@@ -1175,6 +1193,7 @@ impl RenderCache {
         let (w, h) = (self.width as usize, self.height as usize);
         let occ = Occupancy::build(&self.depth, w, h, std::mem::take(&mut self.occupied));
         let (zbuf, zcolor, depth) = (&self.zbuf[..], &self.zcolor[..], &self.depth[..]);
+        let zage = &self.zage[..];
         let (accum, sampled_at) = (&self.accum[..], &self.sampled_at[..]);
         let (still, view, frame) = (self.still, self.view, self.frame);
         let counts: Vec<(usize, usize, usize)> = self
@@ -1190,22 +1209,21 @@ impl RenderCache {
                 // mispredicted at every edge of the holes, a third of the pixels in a walk
                 // forward. A pixel whose recent sample saw nothing (background) is fresh.
                 let mut fresh = 0;
-                for ((px, (s, c)), &at) in row
-                    .iter_mut()
-                    .zip(shown.iter().zip(colors))
-                    .zip(&sampled_at[at..][..w])
+                let pixels = shown.iter().zip(&zage[at..][..w]).zip(colors);
+                for ((px, ((&s, &tag), c)), &at) in
+                    row.iter_mut().zip(pixels).zip(&sampled_at[at..][..w])
                 {
                     *px = *c;
                     let seen = at != NEVER && (frame as u32).wrapping_sub(at) < FRESH_AGE;
-                    let young = u32::from(s.age) < FRESH_AGE;
-                    fresh += if s.point == NONE { seen } else { young } as usize;
+                    let young = u32::from(tag & !VIEW_DEPENDENT) < FRESH_AGE;
+                    fresh += if s == NONE { seen } else { young } as usize;
                 }
                 let (mut filled, mut empty) = (0, 0);
                 for (i, mut holes) in occ.holes(y).enumerate() {
                     while holes != 0 {
                         let x = 64 * i + holes.trailing_zeros() as usize;
                         holes &= holes - 1;
-                        debug_assert_eq!(shown[x].point, NONE);
+                        debug_assert_eq!(shown[x], NONE);
                         row[x] = match occ.fill(depth, zcolor, cols, (x, y)) {
                             Some(c) => {
                                 filled += 1;
@@ -1289,10 +1307,8 @@ impl RenderCache {
     /// The priority of every pixel, as a level of [`PRIORITY_LEVELS`], in parallel over
     /// chunks of pixels; returns the pixels per level.
     fn prioritise(&mut self, moving: bool) -> Vec<usize> {
-        let frame = self.frame;
-        let ranks = &*RANKS;
-        let predicted = level_of(PREDICTED);
-        let (zbuf, sampled_at, covered) = (&self.zbuf, &self.sampled_at, &self.covered);
+        let frame = self.frame as u32;
+        let (zbuf, zage, sampled_at) = (&self.zbuf[..], &self.zage[..], &self.sampled_at[..]);
         // Four interleaved histograms: neighbours often share a level, and increments of
         // one counter in a row wait on each other. Counts of 32 bits (64 KB for the four),
         // one set per split of the pool's work rather than per chunk: a zeroed set of
@@ -1300,42 +1316,27 @@ impl RenderCache {
         let hist = self
             .level
             .par_chunks_mut(CHUNK)
+            .zip(self.covered.par_chunks_mut(CHUNK))
             .enumerate()
             .fold(
                 || vec![0u32; 4 * PRIORITY_LEVELS],
-                move |mut hist, (c, out)| {
-                    // The chunk's slices, zipped: indexing the captured vectors reloaded
-                    // their pointers and lengths at every pixel, as the stores to the
-                    // histogram might have changed them.
+                move |mut hist, (c, (out, covered))| {
+                    // The chunk's slices, zipped (indexing the vectors reloaded their
+                    // pointers at every pixel), and the coverage read as plain flags
+                    // (atomic loads do not vectorise): the levels first, in a loop of
+                    // arithmetic, then the histogram.
                     let at = c * CHUNK;
                     let n = out.len();
                     let pixels = zbuf[at..][..n]
                         .iter()
+                        .zip(&zage[at..][..n])
                         .zip(&sampled_at[at..][..n])
-                        .zip(&covered[at..][..n]);
-                    for (j, (level, ((p, &seen), covered))) in
-                        out.iter_mut().zip(pixels).enumerate()
-                    {
-                        // An empty pixel is urgent, unless its last sample saw nothing
-                        // (background): then it ages like a point on the same scale, or it
-                        // would take the budget from the scene's points. Both levels are
-                        // looked up and one is kept, without a branch: a branch on the
-                        // pixel's emptiness mispredicted at every hole's edge.
-                        let unseen = (frame as u32).wrapping_sub(seen).min(MAX_AGE);
-                        let background = if seen == NEVER {
-                            URGENT
-                        } else {
-                            ranks[0][unseen as usize]
-                        };
-                        let vd = moving & p.view_dependent;
-                        let shown = ranks[vd as usize][usize::from(p.age).min(MAX_AGE as usize)];
-                        let mut l = if p.point == NONE { background } else { shown };
-                        // Holes about to open under the moving camera (a still one
-                        // predicts only the background, which would take the whole budget).
-                        if moving & !covered.load(Ordering::Relaxed) {
-                            l = l.max(predicted);
-                        }
-                        *level = l;
+                        .zip(covered.iter_mut());
+                    for (level, (((&point, &tag), &seen), covered)) in out.iter_mut().zip(pixels) {
+                        *level =
+                            priority_level(point, tag, seen, *covered.get_mut(), frame, moving);
+                    }
+                    for (j, &l) in out.iter().enumerate() {
                         hist[(j % 4) * PRIORITY_LEVELS + l as usize] += 1;
                     }
                     hist
@@ -1419,7 +1420,7 @@ impl RenderCache {
             .map(|k| {
                 let k_ = k as usize;
                 let opening = moving && !covered[k_].load(Ordering::Relaxed);
-                (k, self.zbuf[k_].point != NONE && opening)
+                (k, self.zbuf[k_] != NONE && opening)
             })
             .collect()
     }
@@ -1819,13 +1820,64 @@ mod tests {
     /// The priority levels looked up by age are the rule's: age over [`MAX_AGE`], plus a
     /// half for a view-dependent point under motion, at most 0.99.
     #[test]
-    fn priority_ranks_follow_the_rule() {
-        for a in 0..=MAX_AGE as usize {
-            let p = a as f32 / MAX_AGE as f32;
-            assert_eq!(RANKS[0][a], level_of(p.min(0.99)));
-            assert_eq!(RANKS[1][a], level_of((p + 0.5).min(0.99)));
+    fn priority_levels_follow_the_rule() {
+        // The rule, written with branches and divisions as it reads.
+        let rule = |point: u32, tag: u16, seen: u32, covered: bool, frame: u32, moving: bool| {
+            let scale = |age: u32| (age.min(MAX_AGE) as f32 / MAX_AGE as f32).min(0.99);
+            let mut p = if point != NONE {
+                let vd = tag & VIEW_DEPENDENT != 0;
+                let age = u32::from(tag & !VIEW_DEPENDENT);
+                level_of((scale(age) + if moving && vd { 0.5 } else { 0.0 }).min(0.99))
+            } else if seen == NEVER {
+                URGENT
+            } else {
+                level_of(scale(frame.wrapping_sub(seen)))
+            };
+            if moving && !covered {
+                p = p.max(level_of(PREDICTED));
+            }
+            p
+        };
+        let frame = 1000;
+        for age in [0, 1, 29, 30, 120, 200, MAX_AGE - 1] {
+            for vd in [false, true] {
+                for seen in [
+                    NEVER,
+                    frame,
+                    frame - 5,
+                    frame - 239,
+                    frame - 240,
+                    frame - 900,
+                ] {
+                    for point in [NONE, 0, 7] {
+                        for (covered, moving) in [(false, false), (false, true), (true, true)] {
+                            let tag = tag_of(age, vd);
+                            assert_eq!(
+                                priority_level(point, tag, seen, covered, frame, moving),
+                                rule(point, tag, seen, covered, frame, moving),
+                                "point {point}, age {age}, vd {vd}, seen {seen}, \
+                                 covered {covered}, moving {moving}"
+                            );
+                        }
+                    }
+                }
+            }
         }
-        assert_eq!(RANKS[0][MAX_AGE as usize], level_of(0.99));
+        // The integer scale against the float one, at every age.
+        for age in 0..MAX_AGE {
+            for vd in [false, true] {
+                let p = (age as f32 / MAX_AGE as f32 + if vd { 0.5 } else { 0.0 }).min(0.99);
+                let got = priority_level(0, tag_of(age, vd), 0, true, frame, true);
+                assert_eq!(got, level_of(p), "age {age}, vd {vd}");
+            }
+        }
+        // The ends of the scale.
+        assert_eq!(priority_level(0, tag_of(0, false), 0, true, frame, true), 0);
+        assert_eq!(priority_level(NONE, 0, NEVER, true, frame, true), URGENT);
+        assert_eq!(
+            priority_level(0, tag_of(MAX_AGE - 1, true), 0, true, frame, true),
+            level_of(0.99)
+        );
     }
 
     #[test]
@@ -1874,11 +1926,7 @@ mod tests {
                 };
                 cache.depth[k] = z;
                 if z.is_finite() {
-                    cache.zbuf[k] = Shown {
-                        point: k as u32,
-                        age: 0,
-                        view_dependent: false,
-                    };
+                    cache.zbuf[k] = k as u32;
                 }
             }
             let before = cache.depth.clone();
@@ -1908,7 +1956,7 @@ mod tests {
             for k in 0..n {
                 let gone = before[k].is_finite() && !cache.depth[k].is_finite();
                 assert_eq!(gone, expect[k], "{w}x{h}, pixel {k}");
-                assert_eq!(cache.zbuf[k].point == NONE, !cache.depth[k].is_finite());
+                assert_eq!(cache.zbuf[k] == NONE, !cache.depth[k].is_finite());
             }
         }
     }
