@@ -232,7 +232,8 @@ pub struct RenderCache {
     culled: Vec<Rgb>,
     priority_image: Vec<Rgb>,
     /// Per pixel: covered by a point shown now under the predicted camera (set by
-    /// [`RenderCache::predict_coverage`], read only in the frame it ran, a moving one).
+    /// [`RenderCache::predict_coverage`], read only in the frame it ran, a moving one),
+    /// and a spare flag past the last pixel for the points that land nowhere.
     covered: Vec<AtomicBool>,
     /// Scratch buffers kept between frames to reuse their allocations: the depth cull's
     /// row sums next to its bands, and the hole filling's occupancy bits (bit x of row y
@@ -575,7 +576,7 @@ impl RenderCache {
             raw: Vec::new(),
             culled: Vec::new(),
             priority_image: Vec::new(),
-            covered: (0..n).map(|_| AtomicBool::new(false)).collect(),
+            covered: (0..=n).map(|_| AtomicBool::new(false)).collect(),
             cull_edges: Vec::new(),
             occupied: Vec::new(),
             taken: Vec::new(),
@@ -1261,9 +1262,10 @@ impl RenderCache {
     /// a hole is predicted and sampled, which costs a sample but shows nothing wrong.
     fn predict_coverage(&mut self, rig: &CameraRig, next: &CameraRig) {
         let (w, h) = (self.width as usize, self.height as usize);
+        // Cleared through the exclusive borrow, as plain flags: a fill of memory.
         self.covered
-            .par_chunks(CHUNK)
-            .for_each(|c| c.iter().for_each(|a| a.store(false, Ordering::Relaxed)));
+            .par_chunks_mut(CHUNK)
+            .for_each(|c| c.iter_mut().for_each(|a| *a.get_mut() = false));
         let ahead = Projector::new(next);
         let aspect = w as f32 / h as f32;
         let (sx, sy) = (
@@ -1282,8 +1284,11 @@ impl RenderCache {
         let (e, r) = (v.map(|v| shift.dot(v)), v.map(|v| rig.right.dot(v)));
         // Rows in parallel: marks from different rows may land on one pixel, so the marks
         // are atomic (plain stores on x86; nothing is read back until the pass is over).
-        // Empty pixels have an infinite depth and land nowhere (NaN or behind).
+        // Empty pixels have an infinite depth and land nowhere (NaN or behind), and the
+        // marks that land nowhere go to the spare flag past the last pixel: a branch on
+        // them mispredicted at every hole's edge.
         let covered = &self.covered[..];
+        let spare = w * h;
         self.depth.par_chunks(w).enumerate().for_each(|(y, row)| {
             let b = rig.tan_half - (y as f32 + 0.5) * sy;
             let base = rig.forward + b * rig.up;
@@ -1296,9 +1301,7 @@ impl RenderCache {
                     *k = ahead.pixel_at(d, right, up);
                 }
                 for &k in &ks[..zs.len()] {
-                    if k != NONE {
-                        covered[k as usize].store(true, Ordering::Relaxed);
-                    }
+                    covered[(k as usize).min(spare)].store(true, Ordering::Relaxed);
                 }
             }
         });
@@ -1316,7 +1319,7 @@ impl RenderCache {
         let hist = self
             .level
             .par_chunks_mut(CHUNK)
-            .zip(self.covered.par_chunks_mut(CHUNK))
+            .zip(self.covered[..zbuf.len()].par_chunks_mut(CHUNK))
             .enumerate()
             .fold(
                 || vec![0u32; 4 * PRIORITY_LEVELS],
