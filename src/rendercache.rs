@@ -397,6 +397,12 @@ impl RowSums {
     fn of(&mut self, row: &[f32]) {
         row_sums(row, &mut self.sums, &mut self.counts);
     }
+
+    /// Zeros, for a row off the image.
+    fn clear(&mut self) {
+        self.sums.fill(0.0);
+        self.counts.fill(0.0);
+    }
 }
 
 /// Marks in `far` the pixels of `row` that show a point much farther than the mean depth
@@ -1135,7 +1141,7 @@ impl RenderCache {
             if y < h {
                 sums.of(&depth[y * w..][..w]);
             } else {
-                *sums = RowSums::zeros(w);
+                sums.clear();
             }
         });
         let bounds = &edges[..];
@@ -1629,13 +1635,13 @@ impl Occupancy {
         }
     }
 
-    /// [`Occupancy::window_mean`] of the 3x3 window around pixel `k`, which lies off the
-    /// image's border and has a neighbour that shows a point, without a branch: all nine
-    /// pixels are read (the hole itself and the other empty ones have an infinite depth,
-    /// beyond any limit) and those past the limit add zeros, in the same order, so the
-    /// colour is the same to the bit. Looping over the window's bits mispredicted at the
-    /// end of each loop, and took 60 ns a hole along a walk forward, where a third of the
-    /// pixels are holes.
+    /// [`Occupancy::window_mean`] of the 3x3 window around the hole at pixel `k`, which
+    /// lies inside the image's border and has a neighbour that shows a point, without a
+    /// branch: all nine pixels are read (the hole itself and the other empty ones have an
+    /// infinite depth, beyond any limit) and those past the limit add zeros, in the same
+    /// order, so the colour is the same to the bit. Looping over the window's bits
+    /// mispredicted at the end of each loop, and took 60 ns a hole along a walk forward,
+    /// where a third of the pixels are holes.
     #[inline]
     fn mean3(&self, depth: &[f32], zcolor: &[Rgb], k: usize) -> Rgb {
         let w = self.w;
@@ -1820,8 +1826,10 @@ mod tests {
         assert_eq!((l.stamp(), l.vd()), (0x7fff, false));
     }
 
-    /// The priority levels looked up by age are the rule's: age over [`MAX_AGE`], plus a
-    /// half for a view-dependent point under motion, at most 0.99.
+    /// The branch-free priority level is the rule's, written out with branches and floats:
+    /// for points and holes, ages, samples never taken, recent and old, and a camera still,
+    /// moving over a covered pixel or over one about to open; its integer scale matches the
+    /// float one at every age.
     #[test]
     fn priority_levels_follow_the_rule() {
         // The rule, written with branches and divisions as it reads.
