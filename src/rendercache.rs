@@ -65,8 +65,9 @@ const URGENT: u16 = (PRIORITY_LEVELS - 1) as u16;
 /// sample. The cases are computed alike and one kept, with no branch, no table and no
 /// float, so that the pass over the pixels vectorises: branching on the pixel's emptiness
 /// mispredicted at every hole's edge, and levels looked up from a table kept the pass
-/// scalar (with the prediction and the choice, the priority took 3.1-3.9 ms of a frame
-/// along a walk forward, and now takes 2.2-3.1).
+/// scalar (with the prediction and the choice, the priority took 3.4-4.2 ms of a frame
+/// along a walk forward on two threads, and takes 2.0-2.2 with this and the prediction's
+/// spare flag).
 #[inline(always)]
 fn priority_level(point: u32, tag: u16, seen: u32, covered: bool, frame: u32, moving: bool) -> u16 {
     let empty = point == NONE;
@@ -213,9 +214,9 @@ pub struct RenderCache {
     /// Per pixel: samples taken there so far (picks the next stratum).
     visits: Vec<u32>,
     /// Per pixel: the frame of its last sample, modulo 2^32 ([`NEVER`] if none): 4 bytes,
-    /// as the priority and the hole filling read it at every empty pixel, half the image
-    /// along the Cornell walk (a frame sampled at a tick equal to [`NEVER`], once in 2^32,
-    /// reads as never sampled).
+    /// as the priority and the hole filling read it at every pixel (it counts at the empty
+    /// ones, half the image along the Cornell walk; a frame sampled at a tick equal to
+    /// [`NEVER`], once in 2^32, reads as never sampled).
     sampled_at: Vec<u32>,
     /// Per pixel: the sum and count of the samples shaded there since the view and the
     /// snapshot last changed. A still view shows their mean, which converges to the final
@@ -232,8 +233,9 @@ pub struct RenderCache {
     culled: Vec<Rgb>,
     priority_image: Vec<Rgb>,
     /// Per pixel: covered by a point shown now under the predicted camera (set by
-    /// [`RenderCache::predict_coverage`], read only in the frame it ran, a moving one),
-    /// and a spare flag past the last pixel for the points that land nowhere.
+    /// [`RenderCache::predict_coverage`]; it counts only in the frame that pass ran, a moving
+    /// one, though the priority reads it in every frame), and a spare flag past the last
+    /// pixel for the points that land nowhere.
     covered: Vec<AtomicBool>,
     /// Scratch buffers kept between frames to reuse their allocations: the depth cull's
     /// row sums next to its bands, and the hole filling's occupancy bits (bit x of row y
@@ -380,7 +382,6 @@ fn row_sums(row: &[f32], sums: &mut [f32], counts: &mut [f32]) {
 }
 
 /// One row's depth sums and counts ([`row_sums`]), or zeros for a row off the image.
-#[derive(Clone, Default)]
 struct RowSums {
     sums: Vec<f32>,
     counts: Vec<f32>,
@@ -402,6 +403,13 @@ impl RowSums {
     fn clear(&mut self) {
         self.sums.fill(0.0);
         self.counts.fill(0.0);
+    }
+
+    /// `other`'s sums, of a row of the same width, in place (a derived `clone_from`
+    /// allocates).
+    fn copy(&mut self, other: &RowSums) {
+        self.sums.copy_from_slice(&other.sums);
+        self.counts.copy_from_slice(&other.counts);
     }
 }
 
@@ -792,7 +800,10 @@ impl RenderCache {
                             l.set_born(stale);
                         }
                     } else {
-                        l.color = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
+                        // Black where the lookup is not finite, as the shader does: every
+                        // stored colour is finite ([`Occupancy::mean3`] relies on it).
+                        let c = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
+                        l.color = if c.is_finite() { c } else { Rgb::ZERO };
                         n += 1;
                     }
                 }
@@ -1154,14 +1165,14 @@ impl RenderCache {
                 || ([(); 3].map(|_| RowSums::zeros(w)), vec![false; w]),
                 |([above, mid, below], far), (b, (depth, zbuf))| {
                     let rows = depth.len() / w;
-                    above.clone_from(&bounds[2 * b]);
+                    above.copy(&bounds[2 * b]);
                     mid.of(&depth[..w]);
                     let mut culled = 0;
                     for r in 0..rows {
                         if r + 1 < rows {
                             below.of(&depth[(r + 1) * w..][..w]);
                         } else {
-                            below.clone_from(&bounds[2 * b + 1]);
+                            below.copy(&bounds[2 * b + 1]);
                         }
                         let row = &mut depth[r * w..][..w];
                         far_points(row, [&*above, &*mid, &*below], far);
@@ -1190,12 +1201,14 @@ impl RenderCache {
     /// corner) over the neighbours' points, else, where no 3x3 neighbour has a point, the
     /// 7x7 mean (the prefilter). Both take only the neighbours within the depth tolerance of
     /// the nearest one, so that a hole the depth cull opened in a near surface is filled from
-    /// that surface, not from what lies behind it. The windows visit only the pixels that
-    /// show a point, found from per-row occupancy bits: a hole's window is mostly empty
-    /// (scanning every entry of the 7x7 windows cost 40 ms on a frame of a nearly empty
-    /// cache). Rows run in parallel on the current pool. Returns (pixels filled, pixels left
-    /// empty, the fraction of pixels fresh: showing a young point, or whose recent sample saw
-    /// nothing, the background).
+    /// that surface, not from what lies behind it. The holes are found from per-row
+    /// occupancy bits, and the 7x7 windows (and the 3x3 ones on the image's border) visit
+    /// only their pixels that show a point, found from the same bits: such a window is
+    /// mostly empty (scanning every entry of the 7x7 windows cost 40 ms on a frame of a
+    /// nearly empty cache); an interior 3x3 window reads its nine pixels without a branch
+    /// ([`Occupancy::mean3`]). Rows run in parallel on the current pool. Returns (pixels
+    /// filled, pixels left empty, the fraction of pixels fresh: showing a young point, or
+    /// whose recent sample saw nothing, the background).
     fn interpolate(&mut self) -> (usize, usize, f64) {
         let (w, h) = (self.width as usize, self.height as usize);
         let occ = Occupancy::build(&self.depth, w, h, std::mem::take(&mut self.occupied));
@@ -1736,7 +1749,9 @@ mod tests {
     /// The hole filling's windows of bits give what a scan of every pixel of the window
     /// gives: the 3x3 weighted mean where a 3x3 neighbour shows a point, else the 7x7
     /// mean, each over the points within the depth tolerance of the window's nearest;
-    /// on images that cross word boundaries and are narrower or shorter than a window.
+    /// on images that cross word boundaries and are narrower or shorter than a window. The
+    /// holes visited are the empty pixels, and inside the border the branch-free 3x3 mean
+    /// is the mean over the window's bits to the bit.
     #[test]
     fn hole_windows_agree_with_a_scan_of_the_window() {
         let mut rng = Rng::new(11, 2);
@@ -1779,11 +1794,31 @@ mod tests {
             let (mut by3, mut by7) = (0, 0);
             for y in 0..h {
                 occ.columns(y, &mut cols);
+                // The holes the filling visits are the empty pixels, none past the row.
+                let holes: Vec<usize> = occ
+                    .holes(y)
+                    .enumerate()
+                    .flat_map(|(i, word)| {
+                        (0..64)
+                            .filter(move |b| word >> b & 1 == 1)
+                            .map(move |b| 64 * i + b)
+                    })
+                    .collect();
+                let empties: Vec<usize> =
+                    (0..w).filter(|&x| !depth[y * w + x].is_finite()).collect();
+                assert_eq!(holes, empties, "{w}x{h}, row {y}");
                 for x in 0..w {
                     if depth[y * w + x].is_finite() {
                         continue;
                     }
                     let got = occ.fill(&depth, &zcolor, &cols, (x, y));
+                    // Inside the border, the branch-free 3x3 mean is the window's, to the bit.
+                    let code = Occupancy::window(&cols, x) & WINDOW3;
+                    if code != 0 && (1..w - 1).contains(&x) && (1..h - 1).contains(&y) {
+                        let weights = |d: usize| [4.0, 2.0, 1.0][d];
+                        let by_bits = occ.window_mean(&depth, &zcolor, (x, y), code, weights);
+                        assert_eq!(got, by_bits, "{w}x{h} ({x}, {y})");
+                    }
                     let near = scan(x, y, 1, true);
                     if near.is_some() {
                         by3 += 1;
