@@ -72,9 +72,9 @@ const URGENT: u16 = (PRIORITY_LEVELS - 1) as u16;
 fn priority_level(point: u32, tag: u16, seen: u32, covered: bool, frame: u32, moving: bool) -> u16 {
     let empty = point == NONE;
     let unseen = frame.wrapping_sub(seen).min(MAX_AGE);
-    let shown = u32::from(tag & !VIEW_DEPENDENT).min(MAX_AGE);
+    let shown = u32::from(untagged(tag)).min(MAX_AGE);
     let age = if empty { unseen } else { shown };
-    let vd = moving & !empty & (tag & VIEW_DEPENDENT != 0);
+    let vd = moving & !empty & is_view_dependent(tag);
     // `level_of(min(age / MAX_AGE + vd / 2, 0.99))` in integers (the levels per frame of
     // age are 4095 / 240 = 273 / 16): the float's clamp and conversion kept the loop
     // scalar. The test checks every age against [`level_of`].
@@ -281,12 +281,33 @@ struct Look {
     tag: u16,
 }
 
+/// The top bit of a 16-bit tag ([`Look`]'s and [`RenderCache::zage`]'s entries): the
+/// point's colour depends on the view; the other 15 bits hold a number ([`tagged`]).
 const VIEW_DEPENDENT: u16 = 1 << 15;
 const _: () = assert!(std::mem::size_of::<Look>() == 16);
 
+/// `bits` (below 2^15) with the view-dependent bit set when `vd`.
+#[inline(always)]
+fn tagged(bits: u16, vd: bool) -> u16 {
+    debug_assert!(bits & VIEW_DEPENDENT == 0);
+    bits | if vd { VIEW_DEPENDENT } else { 0 }
+}
+
+/// The number a tag holds, without its view-dependent bit.
+#[inline(always)]
+fn untagged(tag: u16) -> u16 {
+    tag & !VIEW_DEPENDENT
+}
+
+/// Whether a tag's view-dependent bit is set.
+#[inline(always)]
+fn is_view_dependent(tag: u16) -> bool {
+    tag & VIEW_DEPENDENT != 0
+}
+
 /// The stamp of the snapshot of `epoch`, as points keep it.
 fn stamp_of(epoch: u64) -> u16 {
-    epoch as u16 & !VIEW_DEPENDENT
+    untagged(epoch as u16)
 }
 
 impl Look {
@@ -294,7 +315,7 @@ impl Look {
         Look {
             color,
             born: born as u16,
-            tag: stamp | if vd { VIEW_DEPENDENT } else { 0 },
+            tag: tagged(stamp, vd),
         }
     }
 
@@ -315,16 +336,16 @@ impl Look {
 
     #[inline(always)]
     fn stamp(&self) -> u16 {
-        self.tag & !VIEW_DEPENDENT
+        untagged(self.tag)
     }
 
     fn set_stamp(&mut self, stamp: u16) {
-        self.tag = (self.tag & VIEW_DEPENDENT) | stamp;
+        self.tag = tagged(stamp, self.vd());
     }
 
     #[inline(always)]
     fn vd(&self) -> bool {
-        self.tag & VIEW_DEPENDENT != 0
+        is_view_dependent(self.tag)
     }
 }
 
@@ -351,7 +372,7 @@ struct Accum {
 #[inline(always)]
 fn tag_of(age: u32, vd: bool) -> u16 {
     debug_assert!(age < MAX_AGE);
-    age as u16 | if vd { VIEW_DEPENDENT } else { 0 }
+    tagged(age as u16, vd)
 }
 
 /// Rows per band of the depth cull ([`RenderCache::cull`]).
@@ -1235,7 +1256,7 @@ impl RenderCache {
                 {
                     *px = *c;
                     let seen = at != NEVER && (frame as u32).wrapping_sub(at) < FRESH_AGE;
-                    let young = u32::from(tag & !VIEW_DEPENDENT) < FRESH_AGE;
+                    let young = u32::from(untagged(tag)) < FRESH_AGE;
                     fresh += if s == NONE { seen } else { young } as usize;
                 }
                 let (mut filled, mut empty) = (0, 0);
@@ -1536,6 +1557,9 @@ const WINDOW_DISTANCE: [u8; 64] = {
     d
 };
 
+/// The 3x3 filter's weights by a neighbour's Manhattan distance 0, 1, 2 from the hole.
+const WEIGHT3: [f32; 3] = [4.0, 2.0, 1.0];
+
 /// The 3x3 window's bits in a [`Occupancy::window`] code: rows 2..=4 of columns 2..=4.
 const WINDOW3: u64 = 0b11100 << 16 | 0b11100 << 24 | 0b11100 << 32;
 
@@ -1641,8 +1665,7 @@ impl Occupancy {
             if (1..self.w - 1).contains(&x) && (1..self.h - 1).contains(&y) {
                 return Some(self.mean3(depth, zcolor, y * self.w + x));
             }
-            // Weights 4, 2, 1 by the Manhattan distance 0, 1, 2.
-            self.window_mean(depth, zcolor, at, code & WINDOW3, |d| [4.0, 2.0, 1.0][d])
+            self.window_mean(depth, zcolor, at, code & WINDOW3, |d| WEIGHT3[d])
         } else {
             self.window_mean(depth, zcolor, at, code, |_| 1.0)
         }
@@ -1670,7 +1693,16 @@ impl Occupancy {
             k + 1,
             k + w + 1,
         ];
-        const WEIGHT: [f32; 9] = [1.0, 2.0, 1.0, 2.0, 4.0, 2.0, 1.0, 2.0, 1.0];
+        // The window's weights, column by column: [`WEIGHT3`] by distance.
+        const WEIGHT: [f32; 9] = {
+            let mut w = [0.0; 9];
+            let mut b = 0;
+            while b < 9 {
+                w[b] = WEIGHT3[(b % 3).abs_diff(1) + (b / 3).abs_diff(1)];
+                b += 1;
+            }
+            w
+        };
         let near = at.iter().fold(f32::INFINITY, |m, &k| m.min(depth[k]));
         let limit = near * (1.0 + DEPTH_TOLERANCE);
         let (mut sum, mut wsum) = (Rgb::ZERO, 0.0f32);
