@@ -54,7 +54,7 @@ fn final_render(c: &mut Criterion) {
 /// spend per frame besides writing it out.
 fn render_cache_frame(c: &mut Criterion) {
     use radcast::render::full::Shader;
-    use radcast::rendercache::RenderCache;
+    use radcast::display::cache::RenderCache;
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.toml");
     let scene = Scene::load(&path).expect("bundled scene loads");
     let mut solver = Solver::new(&scene, Quality::Default.params(&scene)).expect("objects");

@@ -15,7 +15,7 @@ use radcast::imaging::{compare, Image};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{self, FullParams, Shader};
 use radcast::render::CameraRig;
-use radcast::rendercache::RenderCache;
+use radcast::display::cache::RenderCache;
 use radcast::scene::Scene;
 use std::path::Path;
 

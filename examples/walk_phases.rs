@@ -17,7 +17,7 @@ use radcast::frontend::stream::{camera_at, read_path};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{FullParams, Shader};
 use radcast::render::CameraRig;
-use radcast::rendercache::RenderCache;
+use radcast::display::cache::RenderCache;
 use radcast::scene::Scene;
 use std::path::PathBuf;
 

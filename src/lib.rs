@@ -14,14 +14,16 @@
 //!   snapshots; knows nothing of pixels.
 //! - [`render`]: camera, the reference path tracer, the flat render of a snapshot.
 //! - [`imaging`]: float images, EXR/PNG I/O, error metrics.
+//! - [`display`]: the render cache and the session that feeds it.
 //! - [`frontend`]: the command line; the one place that wires the parts together.
 // No unsafe code but one measured exception, allowed where it stands: the render cache's
-// prefetch hint (`rendercache::prefetch`).
+// prefetch hint (`display::cache::prefetch`).
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod accel;
 pub mod background;
+pub mod display;
 pub mod frontend;
 pub mod geometry;
 pub mod imaging;
@@ -29,7 +31,6 @@ pub mod lights;
 pub mod material;
 pub mod radiosity;
 pub mod render;
-pub mod rendercache;
 pub mod sampling;
 pub mod scene;
 

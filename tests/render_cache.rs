@@ -5,7 +5,7 @@ use radcast::imaging::{compare, Image};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{self, FullParams, Shader};
 use radcast::render::CameraRig;
-use radcast::rendercache::{RenderCache, Stage};
+use radcast::display::cache::{RenderCache, Stage};
 use radcast::scene::Scene;
 use std::path::Path;
 
@@ -389,7 +389,7 @@ fn points_out_of_view_take_a_new_snapshot_when_they_return() {
 /// old one showing, at its rank.)
 #[test]
 fn old_points_are_replaced_in_place_under_a_moving_camera() {
-    use radcast::rendercache::MAX_AGE;
+    use radcast::display::cache::MAX_AGE;
     let scene = bundled("cornell");
     let (snap, accel) = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
@@ -417,7 +417,7 @@ fn old_points_are_replaced_in_place_under_a_moving_camera() {
 /// decrement).
 #[test]
 fn points_expire_at_the_maximum_age() {
-    use radcast::rendercache::MAX_AGE;
+    use radcast::display::cache::MAX_AGE;
     let scene = bundled("cornell");
     let (snap, accel) = prepared(&scene);
     let (w, h) = (32, 32);

@@ -24,7 +24,7 @@ use crate::accel::Accel;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
 use crate::render::full::{FullParams, Shader};
 use crate::render::CameraRig;
-use crate::rendercache::{FrameStats, RenderCache, Stage};
+use crate::display::cache::{FrameStats, RenderCache, Stage};
 use crate::scene::Scene;
 use crate::Rgb;
 use anyhow::{Context, Result};
