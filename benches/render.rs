@@ -4,8 +4,9 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use radcast::accel::Accel;
 use radcast::radiosity::{Quality, Solver};
-use radcast::render::full::{self, FullParams};
-use radcast::render::{flat, CameraRig};
+use radcast::render::flat::Flat;
+use radcast::render::full::{Final, FullParams};
+use radcast::render::{CameraRig, Renderer};
 use radcast::scene::Scene;
 use std::path::Path;
 
@@ -23,10 +24,25 @@ fn final_render(c: &mut Criterion) {
         b.iter(|| solver.snapshot().len())
     });
     g.bench_function("final_render_4x4", |b| {
-        b.iter(|| full::render(&scene, &accel, &snap, &rig, FullParams::default()).1)
+        b.iter(|| {
+            Final {
+                snapshot: &snap,
+                params: FullParams::default(),
+            }
+            .render(&scene, &accel, &rig)
+            .1
+        })
     });
     g.bench_function("flat_render_4x4", |b| {
-        b.iter(|| flat::render(&accel, &snap, &rig, 4).width)
+        b.iter(|| {
+            Flat {
+                snapshot: &snap,
+                strata: 4,
+            }
+            .render(&scene, &accel, &rig)
+            .0
+            .width
+        })
     });
     // What recolouring a point and shading a diffuse hit cost: 4,096 lookups on every
     // object, at the points of a 64 x 64 grid over (u, v).
@@ -49,19 +65,19 @@ fn final_render(c: &mut Criterion) {
     g.finish();
 }
 
-/// One render-cache frame at 640x480 on one thread (the display's share of this 2-core
+/// One render-cache frame at 640x480 on one thread (the display's share of a 2-core
 /// machine), the camera swinging 9 degrees either way, 5% of the pixels sampled: what `stream` and `view`
 /// spend per frame besides writing it out.
 fn render_cache_frame(c: &mut Criterion) {
-    use radcast::render::full::Shader;
     use radcast::display::cache::RenderCache;
+    use radcast::display::Converged;
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.toml");
     let scene = Scene::load(&path).expect("bundled scene loads");
-    let mut solver = Solver::new(&scene, Quality::Default.params(&scene)).expect("objects");
-    solver.solve(|_| {});
-    let accel = Accel::build(&scene);
-    let snap = solver.snapshot();
-    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let solved = Converged::solve(&scene, Quality::Default.params(&scene)).expect("objects");
+    let (snap, shader) = (
+        &solved.snapshot,
+        solved.shader(&scene, FullParams::default()),
+    );
     let (w, h) = (640, 480);
     let rig_at = |f: u32| {
         let mut cam = scene.camera.clone();
@@ -85,7 +101,7 @@ fn render_cache_frame(c: &mut Criterion) {
     let mut f = 0;
     pool.install(|| {
         for _ in 0..60 {
-            cache.frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true);
+            cache.frame(&rig_at(f), &rig_at(f + 1), snap, &shader, budget, true);
             f += 1;
         }
     });
@@ -104,7 +120,7 @@ fn render_cache_frame(c: &mut Criterion) {
                 f += 1;
                 pool.install(|| {
                     cache
-                        .frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, budget, true)
+                        .frame(&rig_at(f), &rig_at(f + 1), snap, &shader, budget, true)
                         .traced
                 })
             })
@@ -116,7 +132,7 @@ fn render_cache_frame(c: &mut Criterion) {
         b.iter(|| {
             pool.install(|| {
                 cache
-                    .frame(&still, &still, &snap, &shader, budget, false)
+                    .frame(&still, &still, snap, &shader, budget, false)
                     .traced
             })
         })

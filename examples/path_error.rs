@@ -10,12 +10,13 @@
 //! fifth of the way to its target, over FRAMES frames, then holds still for 30 more. Prints
 //! per frame (relMSE, fresh fraction) as CSV on stdout, and the mean and p95 relMSE of the
 //! moving frames and of the still ones after it on stderr.
-use radcast::accel::Accel;
-use radcast::imaging::{compare, Image};
-use radcast::radiosity::{Quality, Solver};
-use radcast::render::full::{self, FullParams, Shader};
-use radcast::render::CameraRig;
 use radcast::display::cache::RenderCache;
+use radcast::display::stats::Summary;
+use radcast::display::Converged;
+use radcast::imaging::{compare, Image};
+use radcast::radiosity::Quality;
+use radcast::render::full::{Final, FullParams};
+use radcast::render::{CameraRig, Renderer};
 use radcast::scene::Scene;
 use std::path::Path;
 
@@ -29,12 +30,9 @@ fn main() -> anyhow::Result<()> {
     let (w, h) = (num(1, 320.0) as u32, num(2, 240.0) as u32);
     let frames = num(3, 90.0) as u32;
     let budget = ((w * h) as f64 * num(4, 0.05)) as usize;
-    let mut solver = Solver::new(&scene, Quality::Default.params(&scene))
-        .ok_or_else(|| anyhow::anyhow!("no objects"))?;
-    solver.solve(|_| {});
-    let snap = solver.snapshot();
-    let accel = Accel::build(&scene);
-    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let solved = Converged::solve(&scene, Quality::Default.params(&scene))?;
+    let (snap, accel) = (&solved.snapshot, &solved.accel);
+    let shader = solved.shader(&scene, FullParams::default());
     let base = scene.camera.clone();
     let pose = |u: f32| {
         let mut cam = base.clone();
@@ -55,7 +53,7 @@ fn main() -> anyhow::Result<()> {
     for f in 0..total {
         let rig = pose(u_at(f));
         let next = pose(u_at(f + 1));
-        let st = cache.frame(&rig, &next, &snap, &shader, budget, next != rig);
+        let st = cache.frame(&rig, &next, snap, &shader, budget, next != rig);
         if f < warm {
             continue;
         }
@@ -64,7 +62,11 @@ fn main() -> anyhow::Result<()> {
             height: h,
             pixels: cache.image().to_vec(),
         };
-        let (want, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
+        let (want, _) = Final {
+            snapshot: snap,
+            params: FullParams::default(),
+        }
+        .render(&scene, accel, &rig);
         let e = compare(&want, &img)
             .ok_or_else(|| anyhow::anyhow!("sizes differ"))?
             .rel_mse;
@@ -76,13 +78,10 @@ fn main() -> anyhow::Result<()> {
             still.push(e)
         }
     }
-    let summary = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        (mean, v[((v.len() - 1) as f64 * 0.95).round() as usize])
-    };
-    let (m, p) = summary(&mut moving);
-    let (ms, ps) = summary(&mut still);
+    let summary =
+        |v: &[f64]| Summary::of(v.iter().copied()).map_or((0.0, 0.0), |s| (s.mean, s.p95));
+    let (m, p) = summary(&moving);
+    let (ms, ps) = summary(&still);
     eprintln!("{w}x{h}, budget {budget} samples a frame: moving {} frames relMSE mean {m:.4} p95 {p:.4}; still {} frames after it mean {ms:.4} p95 {ps:.4}", moving.len(), still.len());
     Ok(())
 }

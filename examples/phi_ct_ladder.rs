@@ -11,7 +11,8 @@
 use radcast::accel::Accel;
 use radcast::imaging::{compare, read_image, write_image};
 use radcast::radiosity::{Quality, Solver};
-use radcast::render::{flat, CameraRig};
+use radcast::render::flat::Flat;
+use radcast::render::{CameraRig, Renderer};
 use radcast::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -85,7 +86,12 @@ fn main() -> anyhow::Result<()> {
         solver.solve(|_| {});
         let secs = t.elapsed().as_secs_f64();
         let snap = solver.snapshot();
-        let img = flat::render(&accel, &snap, &rig, 2);
+        let img = Flat {
+            snapshot: &snap,
+            strata: 2,
+        }
+        .render(&scene, &accel, &rig)
+        .0;
         write_image(
             &img,
             &out.join(format!("flat-{phi:e}.png")),

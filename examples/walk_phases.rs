@@ -12,12 +12,13 @@
 //! vary by tens of percent from one half-hour to the next: compare builds side by side,
 //! alternating, and take the unchanged phases as the yardstick.
 use anyhow::{bail, Context, Result};
-use radcast::accel::Accel;
-use radcast::frontend::stream::{camera_at, read_path};
-use radcast::radiosity::{Quality, Solver};
-use radcast::render::full::{FullParams, Shader};
-use radcast::render::CameraRig;
 use radcast::display::cache::RenderCache;
+use radcast::display::stats::Summary;
+use radcast::display::Converged;
+use radcast::radiosity::Quality;
+use radcast::render::full::FullParams;
+use radcast::render::CameraRig;
+use radcast::scene::camera_path::CameraPath;
 use radcast::scene::Scene;
 use std::path::PathBuf;
 
@@ -54,21 +55,20 @@ fn main() -> Result<()> {
         .cloned()
         .unwrap_or_else(|| root.join("scenes/paths/cornell-walk.txt"));
     let scene = Scene::load(&scene_path)?;
-    let keys = read_path(&path)?;
+    let keys = CameraPath::read(&path)?;
     if frames < 2 || !(budget > 0.0 && budget <= 1.0) {
         bail!("--frames must be at least 2 and --budget in (0, 1]");
     }
     if !(1..=16_384).contains(&size.0) || !(1..=16_384).contains(&size.1) {
         bail!("--size must be 1x1 to 16384x16384");
     }
-    let mut solver =
-        Solver::new(&scene, Quality::Default.params(&scene)).context("nothing to solve")?;
-    solver.solve(|_| {});
-    let accel = Accel::build(&scene);
-    let snap = solver.snapshot();
-    let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
+    let solved = Converged::solve(&scene, Quality::Default.params(&scene))?;
+    let (snap, shader) = (
+        &solved.snapshot,
+        solved.shader(&scene, FullParams::default()),
+    );
     let (w, h) = size;
-    let rig_at = |f: u32| CameraRig::new(&camera_at(&keys, &scene.camera, f as f32 / 30.0), w, h);
+    let rig_at = |f: u32| CameraRig::new(&keys.camera_at(&scene.camera, f as f32 / 30.0), w, h);
     let samples = (((w * h) as f32 * budget) as usize).max(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -78,7 +78,7 @@ fn main() -> Result<()> {
     pool.install(|| {
         let mut cache = RenderCache::new(w, h, 1);
         for f in 0..frames {
-            let st = cache.frame(&rig_at(f), &rig_at(f + 1), &snap, &shader, samples, true);
+            let st = cache.frame(&rig_at(f), &rig_at(f + 1), snap, &shader, samples, true);
             let m = st.ms;
             let v = [m.project, m.cull, m.priority, m.shade, m.insert, m.fill];
             let half = &mut ms[(f >= frames / 2) as usize];
@@ -103,9 +103,8 @@ fn main() -> Result<()> {
             .iter_mut()
             .zip(PHASES)
             .map(|(v, name)| {
-                v.sort_by(f64::total_cmp);
-                let mean = v.iter().sum::<f64>() / v.len() as f64;
-                format!("{name} {:.2}/{mean:.2}", v[v.len() / 2])
+                let s = Summary::of(v.iter().copied()).expect("at least one frame a half");
+                format!("{name} {:.2}/{:.2}", s.median, s.mean)
             })
             .collect();
         println!("frames {from}-{to}: {}", cells.join("  "));

@@ -10,21 +10,23 @@
 //! - [`accel`]: the only user of obvhs; answers closest-hit and occlusion queries.
 //! - [`lights`]: the emitters and the power distribution light is sampled from.
 //! - [`sampling`]: seeded random numbers and warps.
+//! - [`sched`]: the solver threads' lowered priority and yields behind an interactive display.
 //! - [`radiosity`]: the HRC solver (hierarchy, links, shafts, gather, push-pull) and its
 //!   snapshots; knows nothing of pixels.
-//! - [`render`]: camera, the reference path tracer, the flat render of a snapshot.
+//! - [`render`]: camera and the renderers behind one signature: the reference path tracer,
+//!   the light tracer, the composite reference, the flat and the final render of a snapshot.
 //! - [`imaging`]: float images, EXR/PNG I/O, error metrics.
 //! - [`display`]: the render cache and the session that feeds it.
-//! - [`frontend`]: the command line; the one place that wires the parts together.
+//!
+//! The command line is the binary's (`src/cli/`): no module of the library names clap,
+//! anyhow or minifb.
 // No unsafe code but one measured exception, allowed where it stands: the render cache's
 // prefetch hint (`display::cache::prefetch`).
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod accel;
-pub mod background;
 pub mod display;
-pub mod frontend;
 pub mod geometry;
 pub mod imaging;
 pub mod lights;
@@ -33,6 +35,7 @@ pub mod radiosity;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod sched;
 
 /// Linear RGB radiometric quantity (radiance, reflectance, power, ...).
 pub type Rgb = glam::Vec3;

@@ -2,8 +2,8 @@
 
 use radcast::accel::Accel;
 use radcast::radiosity::{Quality, Solver};
-use radcast::render::full::{self, FullParams};
-use radcast::render::CameraRig;
+use radcast::render::full::{self, Final, FullParams};
+use radcast::render::{CameraRig, Renderer};
 use radcast::scene::{fixtures, Scene};
 use std::path::Path;
 
@@ -17,7 +17,11 @@ fn final_image(
     let snap = s.snapshot();
     let accel = Accel::build(scene);
     let rig = CameraRig::new(&scene.camera, size.0, size.1);
-    full::render(scene, &accel, &snap, &rig, FullParams::default())
+    Final {
+        snapshot: &snap,
+        params: FullParams::default(),
+    }
+    .render(scene, &accel, &rig)
 }
 
 /// Every pixel of `scenes/furnace.toml` (the inside of an emitting sphere, seen from its

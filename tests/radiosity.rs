@@ -296,7 +296,8 @@ fn solving_is_deterministic() {
 #[test]
 fn every_bundled_scene_solves_to_a_finite_flat_image() {
     use radcast::accel::Accel;
-    use radcast::render::{flat, CameraRig};
+    use radcast::render::flat::Flat;
+    use radcast::render::{CameraRig, Renderer};
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let mut n = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
@@ -316,12 +317,16 @@ fn every_bundled_scene_solves_to_a_finite_flat_image() {
             path.display()
         );
         let snap = s.snapshot();
-        let img = flat::render(
+        let img = Flat {
+            snapshot: &snap,
+            strata: 1,
+        }
+        .render(
+            &scene,
             &Accel::build(&scene),
-            &snap,
             &CameraRig::new(&scene.camera, 24, 16),
-            1,
-        );
+        )
+        .0;
         assert!(img.is_finite(), "{}", path.display());
         assert!(img.mean().max_element() > 0.0, "{}: black", path.display());
         n += 1;

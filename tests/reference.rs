@@ -1,6 +1,18 @@
 //! The reference path tracer against known answers.
 use radcast::accel::Accel;
-use radcast::render::reference::{render, ReferenceParams};
+use radcast::render::reference::{ReferenceParams, ReferenceStats};
+use radcast::render::{CameraRig, Renderer};
+
+/// The path tracer's image of `scene` from its camera at `w x h`.
+fn render(
+    scene: &radcast::scene::Scene,
+    accel: &Accel,
+    w: u32,
+    h: u32,
+    p: ReferenceParams,
+) -> (radcast::imaging::Image, ReferenceStats) {
+    p.render(scene, accel, &CameraRig::new(&scene.camera, w, h))
+}
 use radcast::scene::fixtures;
 
 fn params(spp: u32, seed: u64) -> ReferenceParams {
@@ -113,16 +125,16 @@ fn disc_lights_of_different_power_one_facing_away_match_quadrature() {
 /// its image is the path tracer's.
 #[test]
 fn light_tracer_matches_quadrature_on_the_disc_lit_plane() {
-    use radcast::render::lighttrace::{self, LightTraceParams};
+    use radcast::render::lighttrace::LightTraceParams;
     let scene = fixtures::two_disc_lights(24);
     let accel = Accel::build(&scene);
-    let rig = radcast::render::CameraRig::new(&scene.camera, 24, 24);
+    let rig = CameraRig::new(&scene.camera, 24, 24);
     let p = LightTraceParams {
         photons: 2_000_000,
         seed: 3,
         ..Default::default()
     };
-    let (img, stats) = lighttrace::render(&scene, &accel, &rig, p);
+    let (img, stats) = p.render(&scene, &accel, &rig);
     assert_eq!(stats.dropped, 0);
     assert!(stats.splats > 0);
     check_plane_pixels(&scene, &accel, &img);
@@ -131,14 +143,14 @@ fn light_tracer_matches_quadrature_on_the_disc_lit_plane() {
         .num_threads(1)
         .build()
         .expect("pool");
-    let (img1, _) = one.install(|| lighttrace::render(&scene, &accel, &rig, p));
+    let (img1, _) = one.install(|| p.render(&scene, &accel, &rig));
     assert_eq!(img, img1);
 }
 
 /// Every pixel well inside the plane within 15% of the quadrature at its centre, and the
 /// mean within 1%.
 fn check_plane_pixels(scene: &radcast::scene::Scene, accel: &Accel, img: &radcast::imaging::Image) {
-    let rig = radcast::render::CameraRig::new(&scene.camera, 24, 24);
+    let rig = CameraRig::new(&scene.camera, 24, 24);
     let (mut sum_r, mut sum_e, mut n) = (0.0f64, 0.0f64, 0);
     for y in 0..24 {
         for x in 0..24 {

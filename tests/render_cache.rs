@@ -1,11 +1,13 @@
 //! The render cache (issue 6, in progress): reprojection, culling, filling, convergence.
 
 use radcast::accel::Accel;
+use radcast::display::cache::{RenderCache, Stage};
+use radcast::display::stats::Summary;
+use radcast::display::Converged;
 use radcast::imaging::{compare, Image};
 use radcast::radiosity::{Quality, Solver};
-use radcast::render::full::{self, FullParams, Shader};
-use radcast::render::CameraRig;
-use radcast::display::cache::{RenderCache, Stage};
+use radcast::render::full::{Final, FullParams, Shader};
+use radcast::render::{CameraRig, Renderer};
 use radcast::scene::Scene;
 use std::path::Path;
 
@@ -17,10 +19,8 @@ fn bundled(name: &str) -> Scene {
 
 /// A draft solution of `scene`, its snapshot and accelerator: what every test here shades
 /// its samples from.
-fn prepared(scene: &Scene) -> (radcast::radiosity::Snapshot, Accel) {
-    let mut s = Solver::new(scene, Quality::Draft.params(scene)).expect("objects");
-    s.solve(|_| {});
-    (s.snapshot(), Accel::build(scene))
+fn prepared(scene: &Scene) -> Converged {
+    Converged::solve(scene, Quality::Draft.params(scene)).expect("objects")
 }
 
 /// The first snapshot of a draft solution of `scene` and its last, once solved, with the
@@ -59,7 +59,10 @@ fn to_image(w: u32, px: &[radcast::Rgb]) -> Image {
 #[test]
 fn a_static_camera_converges_to_the_final_render() {
     let scene = bundled("cornell");
-    let (snap, accel) = prepared(&scene);
+    let Converged {
+        snapshot: snap,
+        accel,
+    } = prepared(&scene);
     let (w, h) = (64, 64);
     let rig = CameraRig::new(&scene.camera, w, h);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
@@ -70,7 +73,11 @@ fn a_static_camera_converges_to_the_final_render() {
         last = Some(st);
     }
     let img = to_image(w, cache.image());
-    let (want, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
+    let (want, _) = Final {
+        snapshot: &snap,
+        params: FullParams::default(),
+    }
+    .render(&scene, &accel, &rig);
     let c = compare(&want, &img).expect("same size");
     // Measured 5.8e-5 after 200 frames at a budget of 1/8 of the pixels.
     assert!(c.rel_mse < 1e-3, "relMSE {:.2e}", c.rel_mse);
@@ -122,7 +129,10 @@ fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
         ],
         warnings: vec![],
     };
-    let (snap, accel) = prepared(&scene);
+    let Converged {
+        snapshot: snap,
+        accel,
+    } = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = (48, 48);
     let run = |cull: bool| {
@@ -146,7 +156,11 @@ fn the_depth_cull_stops_a_far_wall_leaking_through_a_near_one() {
             let budget = if f < 30 { w * h / 4 } else { w * h / 50 };
             cache.frame(&rig, &next, &snap, &shader, budget as usize, f >= 30);
             let img = cache.image().to_vec();
-            let (truth, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
+            let (truth, _) = Final {
+                snapshot: &snap,
+                params: FullParams::default(),
+            }
+            .render(&scene, &accel, &rig);
             let leak = (0..h)
                 .flat_map(|y| (0..w).map(move |x| (x, y)))
                 .filter(|&(x, y)| {
@@ -196,7 +210,10 @@ fn background_pixels_do_not_starve_the_scene() {
     // Look up past the back wall: about half the view is background, more pixels than the
     // budget.
     scene.camera.target = glam::Vec3::new(0.0, 3.5, 4.0);
-    let (snap, accel) = prepared(&scene);
+    let Converged {
+        snapshot: snap,
+        accel,
+    } = prepared(&scene);
     let (w, h) = (80, 60);
     let rig = CameraRig::new(&scene.camera, w, h);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
@@ -218,7 +235,10 @@ fn background_pixels_do_not_starve_the_scene() {
 #[test]
 fn frames_do_not_depend_on_the_pool_size() {
     let scene = bundled("cornell-glass");
-    let (snap, accel) = prepared(&scene);
+    let Converged {
+        snapshot: snap,
+        accel,
+    } = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = (96, 72);
     let rig_at = |f: u32| {
@@ -253,7 +273,10 @@ fn frames_do_not_depend_on_the_pool_size() {
 #[test]
 fn a_moving_camera_tracks_direct_renders() {
     let scene = bundled("cornell");
-    let (snap, accel) = prepared(&scene);
+    let Converged {
+        snapshot: snap,
+        accel,
+    } = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = (80, 60);
     let pose = |f: u32| {
@@ -271,7 +294,11 @@ fn a_moving_camera_tracks_direct_renders() {
         let budget = if f < 40 { w * h / 4 } else { w * h / 10 };
         cache.frame(&rig, &next, &snap, &shader, budget as usize, next != rig);
         if f >= 40 {
-            let (want, _) = full::render(&scene, &accel, &snap, &rig, FullParams::default());
+            let (want, _) = Final {
+                snapshot: &snap,
+                params: FullParams::default(),
+            }
+            .render(&scene, &accel, &rig);
             let got = to_image(w, cache.image());
             let c = compare(&want, &got).expect("same size");
             errors.push(c.rel_mse);
@@ -286,9 +313,7 @@ fn a_moving_camera_tracks_direct_renders() {
             }
         }
     }
-    errors.sort_by(f64::total_cmp);
-    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
-    let p95 = errors[(errors.len() - 1) * 95 / 100];
+    let Summary { mean, p95, .. } = Summary::of(errors).expect("frames");
     let rmse = rmse.iter().sum::<f64>() / rmse.len() as f64;
     // Measured: relMSE mean 0.15, p95 0.26; RMSE mean 0.34. Most of it is at silhouettes
     // against the black outside of the box, where the hole filling spreads a lit neighbour
@@ -391,7 +416,10 @@ fn points_out_of_view_take_a_new_snapshot_when_they_return() {
 fn old_points_are_replaced_in_place_under_a_moving_camera() {
     use radcast::display::cache::MAX_AGE;
     let scene = bundled("cornell");
-    let (snap, accel) = prepared(&scene);
+    let Converged {
+        snapshot: snap,
+        accel,
+    } = prepared(&scene);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());
     let (w, h) = (32, 32);
     let rig = CameraRig::new(&scene.camera, w, h);
@@ -419,7 +447,10 @@ fn old_points_are_replaced_in_place_under_a_moving_camera() {
 fn points_expire_at_the_maximum_age() {
     use radcast::display::cache::MAX_AGE;
     let scene = bundled("cornell");
-    let (snap, accel) = prepared(&scene);
+    let Converged {
+        snapshot: snap,
+        accel,
+    } = prepared(&scene);
     let (w, h) = (32, 32);
     let rig = CameraRig::new(&scene.camera, w, h);
     let shader = Shader::new(&scene, &accel, &snap, FullParams::default());

@@ -175,7 +175,9 @@ fn the_window_walks_records_and_survives_resizing_under_xvfb() {
     );
     // The recorded path moved forward and turned, and stream replays it.
     let path = out.join("path-001.txt");
-    let keys = radcast::frontend::stream::read_path(&path).expect("recorded path reads");
+    let recorded =
+        radcast::scene::camera_path::CameraPath::read(&path).expect("recorded path reads");
+    let keys = recorded.keys();
     assert!(keys.len() > 5, "{} keyframes", keys.len());
     let (first, last) = (keys[0], keys[keys.len() - 1]);
     assert!(

@@ -277,7 +277,7 @@ impl Particles {
     pub fn set_nodes(&mut self, links: &[Link], placed: &[(u32, u32, NodeId)]) {
         let mut last: Option<(u32, &mut Record)> = None;
         for &(li, di, node) in placed {
-            crate::background::yield_point();
+            crate::sched::yield_point();
             if last.as_ref().is_none_or(|(l, _)| *l != li) {
                 let l = &links[li as usize];
                 last = self.records.get_mut(&(l.recv, l.src)).map(|r| (li, r));
@@ -346,7 +346,7 @@ impl Particles {
         let mis = near(&sn.bounds, &rn.bounds);
         let towards = sn.bounds.center();
         for _ in 0..count {
-            crate::background::yield_point();
+            crate::sched::yield_point();
             let Some(r) = self.sample_end(ctx, link.recv, true, &mut rng) else {
                 continue;
             };
@@ -602,7 +602,7 @@ impl Particles {
         let mut old = std::mem::take(&mut self.records);
         let mut work: Vec<(usize, Record, u32)> = Vec::new();
         for (i, l) in links.iter().enumerate() {
-            crate::background::yield_point();
+            crate::sched::yield_point();
             if flux[i] <= 0.0 {
                 continue;
             }
@@ -633,7 +633,7 @@ impl Particles {
         let st = &mut self.stats;
         st.links = work.len();
         for ((i, mut rec, want), (deps, kind, c)) in work.into_iter().zip(shot) {
-            crate::background::yield_point();
+            crate::sched::yield_point();
             if want > 0 {
                 match kind {
                     LinkKind::SurfaceSurface => st.emitted_surface_surface += want as u64,
@@ -665,7 +665,7 @@ impl Particles {
         for (li, l) in links.iter().enumerate() {
             // Per link, not per deposit (a few nanoseconds each): a link holds tens of
             // them, a few thousand at most.
-            crate::background::yield_point();
+            crate::sched::yield_point();
             let Some(rec) = self.records.get(&(l.recv, l.src)) else {
                 continue;
             };

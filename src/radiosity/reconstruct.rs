@@ -87,7 +87,7 @@ impl Reconstruction {
                     }
                 }
                 for &(i, r) in &leaves {
-                    crate::background::yield_point();
+                    crate::sched::yield_point();
                     let pts = [
                         Vec2::new(r[0], r[2]),
                         Vec2::new(r[1], r[2]),

@@ -53,7 +53,7 @@ impl Snapshot {
             nodes.push(snap(h, b, top));
             let mut next_slot = 0usize;
             while let Some(id) = queue.pop_front() {
-                crate::background::yield_point();
+                crate::sched::yield_point();
                 let slot = roots[o as usize] as usize + next_slot;
                 next_slot += 1;
                 let node = h.node(id);

@@ -28,7 +28,7 @@
 //!
 //! The solver knows nothing of pixels: what leaves it is a [`Snapshot`]. Its long loops
 //! (and those of the particles, snapshots and reconstruction) call
-//! [`crate::background::yield_point`], which yields the core now and then when the solver
+//! [`crate::sched::yield_point`], which yields the core now and then when the solver
 //! runs behind an interactive display, and does nothing otherwise.
 
 use super::hierarchy::{cluster_sides, Hierarchy, Kind, NodeId, Split};
@@ -734,7 +734,7 @@ impl<'a> Solver<'a> {
     }
 
     fn decide(&self, l: &Link, eps_abs: f32) -> Decision {
-        crate::background::yield_point();
+        crate::sched::yield_point();
         let splittable = |id: NodeId| self.splittable[id.index()];
         if l.recv == l.src {
             if self.h.node(l.recv).is_cluster() {
@@ -840,7 +840,7 @@ impl<'a> Solver<'a> {
 
     /// Gives a node children (elements are subdivided lazily), inheriting its radiosity.
     fn subdivide(&mut self, id: NodeId) {
-        crate::background::yield_point();
+        crate::sched::yield_point();
         self.h.subdivide(self.scene, id);
         let n = self.h.len();
         let b = self.b[id.index()];
@@ -874,7 +874,7 @@ impl<'a> Solver<'a> {
     }
 
     fn children_links(&self, l: &Link, d: Decision) -> Vec<Link> {
-        crate::background::yield_point();
+        crate::sched::yield_point();
         let mut pairs = Vec::new();
         match d {
             Decision::SplitRecv => pairs.extend(self.h.node(l.recv).children().map(|c| (c, l.src))),
@@ -965,7 +965,7 @@ impl<'a> Solver<'a> {
             .map_init(
                 || (Vec::new(), Vec::new()),
                 |scratch, l| {
-                    crate::background::yield_point();
+                    crate::sched::yield_point();
                     let [pr, ps] = l.policy;
                     let vis = (!l.blockers.is_empty()).then(|| {
                         LinkVisibility::new(
@@ -1027,7 +1027,7 @@ impl<'a> Solver<'a> {
         (0..self.h.len())
             .into_par_iter()
             .map(|n| {
-                crate::background::yield_point();
+                crate::sched::yield_point();
                 let mut acc = Linear::ZERO;
                 let mut dacc = Directional::ZERO;
                 let recv_cluster = h.nodes()[n].is_cluster();
@@ -1069,7 +1069,7 @@ impl<'a> Solver<'a> {
         leaf: &mut [[Rgb; 2]],
     ) {
         for i in 0..self.h.len() {
-            crate::background::yield_point();
+            crate::sched::yield_point();
             let node = &self.h.nodes()[i];
             let (mut lin, mut dir) = match node.parent {
                 None => (Linear::ZERO, Directional::ZERO),
@@ -1294,7 +1294,7 @@ impl<'a> Solver<'a> {
                 .enumerate()
                 .flat_map(|(o, list)| list.iter().map(move |p| (o, p)))
             {
-                crate::background::yield_point();
+                crate::sched::yield_point();
                 let id = if p.node != UNPLACED {
                     NodeId(p.node)
                 } else {
@@ -1333,7 +1333,7 @@ impl<'a> Solver<'a> {
     /// A link's flux onto its receiver's non-diffuse surfaces by the gather (luminance W): the
     /// irradiance its form factors give, times the non-diffuse area. 0 for other receivers.
     fn link_flux(&self, parts: &Particles, l: &Link) -> f32 {
-        crate::background::yield_point();
+        crate::sched::yield_point();
         let area = parts.nd_area(&self.h, l.recv);
         if area <= 0.0 {
             return 0.0;
@@ -1402,7 +1402,7 @@ impl<'a> Solver<'a> {
         let mut next = starts;
         for p in parts.iter() {
             // In the costliest of the loops over the particles (a descent to the child).
-            crate::background::yield_point();
+            crate::sched::yield_point();
             let k = key(p);
             sorted[next[k]] = *p;
             next[k] += 1;

@@ -12,7 +12,7 @@
 //! Pixel `i` draws its glossy samples from stream `i`: the image does not depend on the
 //! thread count.
 
-use super::CameraRig;
+use super::{CameraRig, Renderer};
 use crate::accel::{Accel, SceneHit};
 use crate::geometry::{offset_origin, Ray};
 use crate::imaging::Image;
@@ -88,37 +88,45 @@ impl FullStats {
     }
 }
 
-/// Renders the final image of `snapshot` seen through `rig`.
-pub fn render(
-    scene: &Scene,
-    accel: &Accel,
-    snapshot: &Snapshot,
-    rig: &CameraRig,
-    params: FullParams,
-) -> (Image, FullStats) {
-    let tracer = PathTracer {
-        scene,
-        accel,
-        snapshot,
-        params,
-    };
-    let rows: Vec<(Vec<Rgb>, FullStats)> = (0..rig.height)
-        .into_par_iter()
-        .map(|y| {
-            let mut st = FullStats::default();
-            let row = (0..rig.width)
-                .map(|x| tracer.pixel(rig, x, y, &mut st))
-                .collect();
-            (row, st)
-        })
-        .collect();
-    let mut stats = FullStats::default();
-    let mut out = Vec::with_capacity(rows.len());
-    for (row, st) in rows {
-        out.push(row);
-        stats = stats.add(st);
+/// The final render of a radiosity snapshot: the snapshot's radiosity at diffuse hits, eye
+/// paths through the specular ones.
+#[derive(Clone, Copy, Debug)]
+pub struct Final<'a> {
+    /// The solution shown.
+    pub snapshot: &'a Snapshot,
+    /// The renderer's settings.
+    pub params: FullParams,
+}
+
+impl Renderer for Final<'_> {
+    type Stats = FullStats;
+
+    fn render(&self, scene: &Scene, accel: &Accel, rig: &CameraRig) -> (Image, FullStats) {
+        let (snapshot, params) = (self.snapshot, self.params);
+        let tracer = PathTracer {
+            scene,
+            accel,
+            snapshot,
+            params,
+        };
+        let rows: Vec<(Vec<Rgb>, FullStats)> = (0..rig.height)
+            .into_par_iter()
+            .map(|y| {
+                let mut st = FullStats::default();
+                let row = (0..rig.width)
+                    .map(|x| tracer.pixel(rig, x, y, &mut st))
+                    .collect();
+                (row, st)
+            })
+            .collect();
+        let mut stats = FullStats::default();
+        let mut out = Vec::with_capacity(rows.len());
+        for (row, st) in rows {
+            out.push(row);
+            stats = stats.add(st);
+        }
+        (Image::from_rows(rig.width, out), stats)
     }
-    (Image::from_rows(rig.width, out), stats)
 }
 
 /// The first surface an eye ray met, as the render cache keeps it.

@@ -14,7 +14,7 @@
 //! `a_p cos^3 theta`). Photon batches have their own random streams and images, summed in
 //! order, so the image does not depend on the thread count.
 
-use super::camera::CameraRig;
+use super::{CameraRig, Renderer};
 use crate::accel::Accel;
 use crate::geometry::{offset_origin, Ray};
 use crate::imaging::Image;
@@ -85,93 +85,94 @@ impl LightTraceStats {
 /// Photons per batch (one random stream and one image each).
 const BATCH: u64 = 1 << 16;
 
-/// Renders the flat ground truth of `scene` seen by `rig`.
-pub fn render(
-    scene: &Scene,
-    accel: &Accel,
-    rig: &CameraRig,
-    params: LightTraceParams,
-) -> (Image, LightTraceStats) {
-    let (w, h) = (rig.width as usize, rig.height as usize);
-    let lights = Lights::new(scene);
-    let batches = params.photons.div_ceil(BATCH);
-    let aspect = rig.width as f32 / rig.height as f32;
-    let a_p = 4.0 * rig.tan_half * rig.tan_half * aspect / (rig.width as f32 * rig.height as f32);
-    let inv_n = 1.0 / params.photons.max(1) as f32;
-    let tracer = PhotonTracer {
-        scene,
-        accel,
-        rig,
-        lights: &lights,
-        params,
-        a_p,
-        inv_n,
-    };
-    let parts: Vec<(Vec<Rgb>, LightTraceStats)> = (0..batches)
-        .into_par_iter()
-        .map(|b| {
-            let mut img = vec![Rgb::ZERO; w * h];
-            let mut st = LightTraceStats::default();
-            if !lights.is_empty() {
-                let n = BATCH.min(params.photons - b * BATCH);
-                let mut rng = Rng::new(params.seed, b);
-                for _ in 0..n {
-                    tracer.photon(&mut rng, &mut img, &mut st);
+/// The light tracer is a renderer of its own: the flat ground truth of `scene` seen by `rig`.
+impl Renderer for LightTraceParams {
+    type Stats = LightTraceStats;
+
+    fn render(&self, scene: &Scene, accel: &Accel, rig: &CameraRig) -> (Image, LightTraceStats) {
+        let params = *self;
+        let (w, h) = (rig.width as usize, rig.height as usize);
+        let lights = Lights::new(scene);
+        let batches = params.photons.div_ceil(BATCH);
+        let aspect = rig.width as f32 / rig.height as f32;
+        let a_p =
+            4.0 * rig.tan_half * rig.tan_half * aspect / (rig.width as f32 * rig.height as f32);
+        let inv_n = 1.0 / params.photons.max(1) as f32;
+        let tracer = PhotonTracer {
+            scene,
+            accel,
+            rig,
+            lights: &lights,
+            params,
+            a_p,
+            inv_n,
+        };
+        let parts: Vec<(Vec<Rgb>, LightTraceStats)> = (0..batches)
+            .into_par_iter()
+            .map(|b| {
+                let mut img = vec![Rgb::ZERO; w * h];
+                let mut st = LightTraceStats::default();
+                if !lights.is_empty() {
+                    let n = BATCH.min(params.photons - b * BATCH);
+                    let mut rng = Rng::new(params.seed, b);
+                    for _ in 0..n {
+                        tracer.photon(&mut rng, &mut img, &mut st);
+                    }
                 }
+                (img, st)
+            })
+            .collect();
+        let mut img = vec![Rgb::ZERO; w * h];
+        let mut stats = LightTraceStats::default();
+        for (part, st) in parts {
+            for (a, b) in img.iter_mut().zip(&part) {
+                *a += *b;
             }
-            (img, st)
-        })
-        .collect();
-    let mut img = vec![Rgb::ZERO; w * h];
-    let mut stats = LightTraceStats::default();
-    for (part, st) in parts {
-        for (a, b) in img.iter_mut().zip(&part) {
-            *a += *b;
+            stats = stats.add(st);
         }
-        stats = stats.add(st);
-    }
-    // Directly seen emission.
-    let rows: Vec<(Vec<Rgb>, u64)> = (0..rig.height)
-        .into_par_iter()
-        .map(|y| {
-            let mut rays = 0u64;
-            let k = params.strata.max(1);
-            let row = (0..rig.width)
-                .map(|x| {
-                    let mut sum = Rgb::ZERO;
-                    for j in 0..k {
-                        for i in 0..k {
-                            let p = Vec2::new(
-                                x as f32 + (i as f32 + 0.5) / k as f32,
-                                y as f32 + (j as f32 + 0.5) / k as f32,
-                            );
-                            let ray = rig.ray(p);
-                            rays += 1;
-                            if let Some(hit) = accel.intersect(&ray, f32::INFINITY) {
-                                let m = scene.material_of(hit.object);
-                                sum += m.emitted(hit.hit.normal, -ray.dir);
+        // Directly seen emission.
+        let rows: Vec<(Vec<Rgb>, u64)> = (0..rig.height)
+            .into_par_iter()
+            .map(|y| {
+                let mut rays = 0u64;
+                let k = params.strata.max(1);
+                let row = (0..rig.width)
+                    .map(|x| {
+                        let mut sum = Rgb::ZERO;
+                        for j in 0..k {
+                            for i in 0..k {
+                                let p = Vec2::new(
+                                    x as f32 + (i as f32 + 0.5) / k as f32,
+                                    y as f32 + (j as f32 + 0.5) / k as f32,
+                                );
+                                let ray = rig.ray(p);
+                                rays += 1;
+                                if let Some(hit) = accel.intersect(&ray, f32::INFINITY) {
+                                    let m = scene.material_of(hit.object);
+                                    sum += m.emitted(hit.hit.normal, -ray.dir);
+                                }
                             }
                         }
-                    }
-                    sum / (k * k) as f32
-                })
-                .collect();
-            (row, rays)
-        })
-        .collect();
-    for (y, (row, rays)) in rows.into_iter().enumerate() {
-        stats.rays += rays;
-        for (x, c) in row.into_iter().enumerate() {
-            img[y * w + x] += c;
+                        sum / (k * k) as f32
+                    })
+                    .collect();
+                (row, rays)
+            })
+            .collect();
+        for (y, (row, rays)) in rows.into_iter().enumerate() {
+            stats.rays += rays;
+            for (x, c) in row.into_iter().enumerate() {
+                img[y * w + x] += c;
+            }
         }
-    }
-    let mut image = Image::new(rig.width, rig.height);
-    for y in 0..rig.height {
-        for x in 0..rig.width {
-            image.set(x, y, img[y as usize * w + x as usize]);
+        let mut image = Image::new(rig.width, rig.height);
+        for y in 0..rig.height {
+            for x in 0..rig.width {
+                image.set(x, y, img[y as usize * w + x as usize]);
+            }
         }
+        (image, stats)
     }
-    (image, stats)
 }
 
 struct PhotonTracer<'a> {

@@ -14,7 +14,7 @@ use crate::geometry::{offset_origin, Ray};
 use crate::imaging::Image;
 use crate::lights::Lights;
 use crate::material::TransportMode;
-use crate::render::CameraRig;
+use crate::render::{CameraRig, Renderer};
 use crate::sampling::{power_heuristic, Rng};
 use crate::scene::Scene;
 use crate::Rgb;
@@ -221,14 +221,11 @@ impl<'a> Tracer<'a> {
     }
 }
 
-/// Renders `scene` from its camera at `width x height` with the reference path tracer.
-pub fn render(
-    scene: &Scene,
-    accel: &Accel,
-    width: u32,
-    height: u32,
-    params: ReferenceParams,
-) -> (Image, ReferenceStats) {
-    let rig = CameraRig::new(&scene.camera, width, height);
-    Tracer::new(scene, accel, params).render(&rig)
+/// The reference path tracer as a renderer: `scene` seen through `rig`.
+impl Renderer for ReferenceParams {
+    type Stats = ReferenceStats;
+
+    fn render(&self, scene: &Scene, accel: &Accel, rig: &CameraRig) -> (Image, ReferenceStats) {
+        Tracer::new(scene, accel, *self).render(rig)
+    }
 }

@@ -9,6 +9,7 @@
 //! camera has a positive image size, a field of view in `(0, 180)` degrees and a non-degenerate
 //! frame (`eye != target`, `up` not parallel to the view direction).
 
+pub mod camera_path;
 pub mod fixtures;
 pub mod mgf;
 pub mod toml;

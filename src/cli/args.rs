@@ -1,7 +1,7 @@
 //! Command-line syntax.
 use super::stream::Format;
-use crate::radiosity::Quality;
 use clap::{Args, Parser, Subcommand};
+use radcast::radiosity::Quality;
 use std::path::PathBuf;
 
 /// radcast: global illumination including caustics, shown while you walk through a scene.

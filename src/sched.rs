@@ -1,30 +1,28 @@
-//! Threads in the background of an interactive display: the lowest scheduling priority,
-//! and yield points that give a waiting display thread its core back within about
+//! Scheduling of the solver's threads behind an interactive display: the lowest scheduling
+//! priority, and yield points that give a waiting display thread its core back within about
 //! [`YIELD_EVERY`].
 //!
 //! Priority alone is not enough on Linux. The display's pool (rayon) has its idle workers
 //! call `sched_yield` a few dozen times before they sleep, and a yield lets the scheduler
-//! run a `SCHED_IDLE` thread; that thread then keeps the core until the next tick (4 ms at
-//! the 250 Hz this machine's kernel runs), since a yielding thread that becomes ready again
+//! run a `SCHED_IDLE` thread; that thread then keeps the core until the next scheduler tick
+//! (several milliseconds), since a yielding thread that becomes ready again
 //! is no wakeup that would preempt it. Meanwhile the display's next parallel pass goes
 //! without that worker. So a background thread calls [`yield_point`] in its loops, and
 //! every [`YIELD_EVERY`] of work it yields the core to whoever waits (a call that returns
 //! at once when nobody does).
 //!
 //! Invariant: on a thread that has not called [`enter`], [`yield_point`] reads one
-//! thread-local and returns; it never changes what its caller computes. (The points cost
-//! the foreground `solve` of cornell-glass 0.7% more instructions, no time that shows.)
+//! thread-local and returns; it never changes what its caller computes (its cost in a
+//! foreground solve is measured in `docs/performance.md`).
 //! Entering is for good: a thread, or a pool broadcast into, stays in the background.
 
 use std::cell::Cell;
 use std::panic::Location;
 use std::time::{Duration, Instant};
 
-/// The longest a background thread runs between two yields. The display's render-cache
-/// probe along the Cornell walk (two display threads, two busy `SCHED_IDLE` threads beside
-/// it) took 10.4/14.9 ms a frame (first 60 frames / the rest) with threads that never
-/// yield, 9.5/13.2 with a yield every 200 us, 9.4/12.4 every 50 us, and 9.0/11.7 with
-/// nothing beside it.
+/// The longest a background thread runs between two yields: short enough that a frame of
+/// the display beside busy background threads takes about what it takes alone, chosen by
+/// the measurements in `docs/performance.md`.
 pub const YIELD_EVERY: Duration = Duration::from_micros(50);
 
 /// The most calls of [`yield_point`] between two readings of the clock.
@@ -76,10 +74,10 @@ pub fn enter() {
 
 /// A yield point: on a background thread, yields the core once [`YIELD_EVERY`] has passed
 /// since the last yield. Cheap enough for a loop's every step: a countdown, with the clock
-/// read every 6-25 us of the loop's work. A call from another site than the last restarts
+/// read every few microseconds of the loop's work. A call from another site than the last restarts
 /// the countdown at 1, so that a loop of costly steps after one of cheap steps does not go
-/// the cheap loop's stride without a look at the clock (along the Cornell solve, the form
-/// factors after the refinement's cheap decisions went 20 ms between readings).
+/// the cheap loop's stride without a look at the clock (the solver's form factors follow
+/// the refinement's cheap decisions).
 #[inline]
 #[track_caller]
 pub fn yield_point() {
@@ -124,7 +122,7 @@ impl Yielder {
 }
 
 /// The calls between two readings of the clock, after `gap` passed over the last `stride`
-/// calls: aims at a reading every 6-25 us, so that a loop of 50 ns steps reads the clock
+/// calls: aims at a reading every few microseconds, so that a loop of 50 ns steps reads the clock
 /// every hundred or so, and one of 20 us steps at every step. Steps turning costlier at one
 /// site (links with blockers after links without) rescale it at once from the gap, not by
 /// halves, which would go on for a geometric series of gaps.
@@ -143,11 +141,10 @@ fn next_stride(stride: u32, gap: Duration) -> u32 {
 /// runs only on a core no other thread wants, else nice 19. Nice 19 alone did not keep the
 /// solver off the display's cores: Linux's scheduler (EEVDF) lets a running thread finish
 /// its time slice before a waking thread of higher priority takes its core, so each of the
-/// display's parallel passes waited for the solver's slice to end on one of the two cores.
-/// Along the Cornell walk (640x480, `--frame-ms 16`, two rounds side by side) the first 60
-/// frames took a median of 18.5-20.2 ms at nice 19 and 15.3-17.1 ms at `SCHED_IDLE`; the
-/// solver then converges 1.6-1.8 times as many frames later, as it no longer takes time
-/// from the display. Failing costs only the display's rate, so it is reported, not fatal.
+/// display's parallel passes waited for the solver's slice to end on a core. `SCHED_IDLE`
+/// made the frames beside a running solver markedly faster, and the solver converge that
+/// many frames later, as it no longer takes time from the display (`docs/performance.md`).
+/// Failing costs only the display's rate, so it is reported, not fatal.
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     {

@@ -1,16 +1,20 @@
 //! What each subcommand does.
-use super::cli::{Cli, Command, DisplayArgs, ReferenceArgs, SolverArgs};
-use crate::accel::Accel;
-use crate::imaging::{
+use super::args::{Cli, Command, DisplayArgs, ReferenceArgs, SolverArgs};
+use anyhow::{bail, Context, Result};
+use radcast::accel::Accel;
+use radcast::display::{self, DisplayOptions};
+use radcast::imaging::{
     check_output_path, compare, compare_where, plot, read_image, write_image, Image,
 };
-use crate::radiosity::{Quality, SolveStats, Solver, SolverParams};
-use crate::render::full::{self, FullParams, FullStats};
-use crate::render::lighttrace::{self, LightTraceParams};
-use crate::render::reference::{self, ReferenceParams};
-use crate::render::{flat, CameraRig};
-use crate::scene::Scene;
-use anyhow::{bail, Context, Result};
+use radcast::radiosity::{Quality, SolveStats, Solver, SolverParams};
+use radcast::render::composite::{diffuse_pixels, Composite};
+use radcast::render::flat::Flat;
+use radcast::render::full::{Final, FullParams, FullStats};
+use radcast::render::lighttrace::LightTraceParams;
+use radcast::render::reference::ReferenceParams;
+use radcast::render::{CameraRig, Renderer};
+use radcast::scene::camera_path::CameraPath;
+use radcast::scene::Scene;
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -91,10 +95,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let sc = load(&scene)?;
             let opts = display_options(&sc, &display, deterministic, false)?;
             let params = solver_params(&sc, &solver)?;
-            let path = camera_path
-                .as_deref()
-                .map(super::stream::read_path)
-                .transpose()?;
+            let path = camera_path.as_deref().map(CameraPath::read).transpose()?;
             super::stream::run(
                 &sc,
                 params,
@@ -145,8 +146,8 @@ fn display_options(
     a: &DisplayArgs,
     deterministic: bool,
     interactive: bool,
-) -> Result<super::display::DisplayOptions> {
-    use super::cli::SolverPriority;
+) -> Result<DisplayOptions> {
+    use super::args::SolverPriority;
     if positive("--budget", a.budget)? > 1.0 {
         bail!("--budget must be in (0, 1] (got {})", a.budget);
     }
@@ -160,13 +161,13 @@ fn display_options(
         SolverPriority::Normal
     });
     let display_threads = a.display_threads.unwrap_or(match priority {
-        SolverPriority::Low => super::display::cores(),
+        SolverPriority::Low => display::cores(),
         SolverPriority::Normal => 1,
     });
     if display_threads == 0 {
         bail!("--display-threads must be at least 1");
     }
-    Ok(super::display::DisplayOptions {
+    Ok(DisplayOptions {
         size: image_size(scene, a.width, a.height)?,
         budget: a.budget,
         frame_ms,
@@ -181,7 +182,7 @@ fn display_options(
 fn view_cmd(
     scene: &Scene,
     params: SolverParams,
-    opts: super::display::DisplayOptions,
+    opts: DisplayOptions,
     out: &Path,
     record: bool,
     frames: Option<u32>,
@@ -204,7 +205,7 @@ fn view_cmd(
 fn view_cmd(
     _: &Scene,
     _: SolverParams,
-    _: super::display::DisplayOptions,
+    _: DisplayOptions,
     _: &Path,
     _: bool,
     _: Option<u32>,
@@ -224,7 +225,7 @@ fn load(path: &Path) -> Result<Scene> {
 fn image_size(scene: &Scene, width: Option<u32>, height: Option<u32>) -> Result<(u32, u32)> {
     let w = width.unwrap_or(scene.camera.width);
     let h = height.unwrap_or(scene.camera.height);
-    crate::scene::check_image_size(w, h).map_err(anyhow::Error::msg)?;
+    radcast::scene::check_image_size(w, h).map_err(anyhow::Error::msg)?;
     Ok((w, h))
 }
 
@@ -241,7 +242,7 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
     let t0 = Instant::now();
     // An MGF file also reports the counts of the entities it holds.
     let (scene, mgf_stats) = if Scene::is_mgf(path) {
-        let (scene, stats) = crate::scene::mgf::load_scene_with_stats(path)?;
+        let (scene, stats) = radcast::scene::mgf::load_scene_with_stats(path)?;
         let scene = scene.checked(path)?;
         for w in &scene.warnings {
             eprintln!("radcast: warning: {w}");
@@ -369,16 +370,13 @@ fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
     // Throughput, for the path tracer.
     let mut rates = (None, None);
     let rig = CameraRig::new(&scene.camera, w, h);
-    let light_trace = || {
-        let params = LightTraceParams {
-            photons: a.photons,
-            seed: a.seed,
-            ..Default::default()
-        };
-        lighttrace::render(&scene, &accel, &rig, params)
+    let light = LightTraceParams {
+        photons: a.photons,
+        seed: a.seed,
+        ..Default::default()
     };
     let (img, stats, summary) = if a.flat {
-        let (img, st) = light_trace();
+        let (img, st) = light.render(&scene, &accel, &rig);
         if st.dropped > 0 {
             eprintln!(
                 "radcast: warning: {} non-finite splats were dropped",
@@ -400,18 +398,16 @@ fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
             seed: a.seed,
             ..Default::default()
         };
-        let (mut img, st) = reference::render(&scene, &accel, w, h, params);
-        if a.composite {
-            let (flat_img, _) = light_trace();
-            let diffuse = diffuse_pixels(&scene, &accel, &rig);
-            for y in 0..h {
-                for x in 0..w {
-                    if diffuse[(y * w + x) as usize] {
-                        img.set(x, y, flat_img.get(x, y));
-                    }
-                }
-            }
-        }
+        let (img, st) = if a.composite {
+            let c = Composite {
+                path: params,
+                light,
+            };
+            let (img, st) = c.render(&scene, &accel, &rig);
+            (img, st.path)
+        } else {
+            params.render(&scene, &accel, &rig)
+        };
         let render_s = t1.elapsed().as_secs_f64();
         if st.dropped_samples > 0 {
             eprintln!(
@@ -561,13 +557,22 @@ fn solve_and_render<'a>(
     let t1 = Instant::now();
     let rig = CameraRig::new(&scene.camera, w, h);
     let (image, full) = if flat_only {
-        (flat::render(accel, &snapshot, &rig, strata), None)
+        let (img, ()) = Flat {
+            snapshot: &snapshot,
+            strata,
+        }
+        .render(scene, accel, &rig);
+        (img, None)
     } else {
-        let p = FullParams {
+        let params = FullParams {
             strata,
             ..Default::default()
         };
-        let (img, st) = full::render(scene, accel, &snapshot, &rig, p);
+        let (img, st) = Final {
+            snapshot: &snapshot,
+            params,
+        }
+        .render(scene, accel, &rig);
         (img, Some(st))
     };
     Ok(Rendered {
@@ -733,19 +738,6 @@ fn render_cmd(
     Ok(())
 }
 
-/// Per pixel (row-major): the centre ray's first hit is a purely diffuse surface.
-fn diffuse_pixels(scene: &Scene, accel: &Accel, rig: &CameraRig) -> Vec<bool> {
-    (0..rig.height)
-        .flat_map(|y| (0..rig.width).map(move |x| (x, y)))
-        .map(|(x, y)| {
-            let ray = rig.ray(glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
-            accel
-                .intersect(&ray, f32::INFINITY)
-                .is_some_and(|h| !scene.material_of(h.object).is_non_diffuse())
-        })
-        .collect()
-}
-
 /// One row of `bench-error`.
 #[derive(serde::Serialize)]
 struct ErrorRow {
@@ -824,7 +816,7 @@ fn bench_error_cmd(
             spp: 1,
             ..Default::default()
         };
-        let _ = reference::render(&scene, &accel, size.0, size.1, one);
+        let _ = one.render(&scene, &accel, &rig);
         let per_spp = t.elapsed().as_secs_f64().max(1e-4);
         let times: Vec<f64> = rows.iter().map(|r| r.seconds).collect();
         for target in times {
@@ -835,7 +827,7 @@ fn bench_error_cmd(
                 seed: 1,
                 ..Default::default()
             };
-            let (img, _) = reference::render(&scene, &accel, size.0, size.1, p);
+            let (img, _) = p.render(&scene, &accel, &rig);
             let seconds = t.elapsed().as_secs_f64();
             rows.push(record("path tracer", format!("{spp} spp"), seconds, &img)?);
         }

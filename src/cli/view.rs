@@ -1,20 +1,21 @@
 //! `radcast view`: the walkthrough window (minifb; built with `--features window`).
 //!
 //! The window is only a keyboard and a framebuffer around the display session of
-//! [`super::display`]: each frame reads the keys, moves a fly camera by the frame's wall time,
+//! [`radcast::display`]: each frame reads the keys, moves a fly camera by the frame's wall time,
 //! runs the render cache and shows its image (or one of its stages). Everything it records
 //! uses the formats `stream` reads: camera paths (`t ex ey ez tx ty tz`) and PNG frames.
 
-use super::display::{self, DisplayOptions};
-use super::stream::Key as PathKey;
-use crate::imaging::{encode_srgb8, write_image, Image};
-use crate::radiosity::SolverParams;
-use crate::render::CameraRig;
-use crate::display::cache::Stage;
-use crate::scene::{Camera, Scene};
+use super::session::{check_stats_path, finish};
 use anyhow::{anyhow, Context, Result};
 use glam::Vec3;
 use minifb::{Key, KeyRepeat, ScaleMode, Window, WindowOptions};
+use radcast::display::cache::Stage;
+use radcast::display::{self, DisplayOptions};
+use radcast::imaging::{encode_srgb8, write_image, Image};
+use radcast::radiosity::SolverParams;
+use radcast::render::CameraRig;
+use radcast::scene::camera_path::{CameraPath, Key as PathKey};
+use radcast::scene::{Camera, Scene};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -126,7 +127,7 @@ struct Take {
 pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
     let (w, h) = a.display.size;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    display::check_stats_path(&a.stats)?;
+    check_stats_path(a.stats.as_deref())?;
     let mut window = Window::new(
         "radcast",
         w as usize,
@@ -264,9 +265,9 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
         if let Some(t) = take.take() {
             save_take(&a.out, &t)?;
         }
-        Ok(d.records().to_vec())
+        anyhow::Ok(d.records().to_vec())
     })?;
-    display::finish("view", &a.display, &records, a.stats.as_deref())
+    finish("view", &a.display, &records, a.stats.as_deref())
 }
 
 fn take_dir(out: &Path, index: u32) -> PathBuf {
@@ -276,14 +277,13 @@ fn take_dir(out: &Path, index: u32) -> PathBuf {
 /// Writes a take's camera path (`stream --camera-path` reads it back).
 fn save_take(out: &Path, t: &Take) -> Result<()> {
     let p = out.join(format!("path-{:03}.txt", t.index));
-    let mut s = String::from("# radcast view camera path: t ex ey ez tx ty tz\n");
-    for k in &t.keys {
-        s += &format!(
-            "{} {} {} {} {} {} {}\n",
-            k.t, k.eye.x, k.eye.y, k.eye.z, k.target.x, k.target.y, k.target.z
-        );
-    }
-    std::fs::write(&p, s).with_context(|| format!("writing {}", p.display()))?;
+    // A take stopped before its first frame has no keys: nothing to save.
+    let Ok(path) = CameraPath::new(t.keys.clone()) else {
+        eprintln!("view: take {} has no camera keys: nothing saved", t.index);
+        return Ok(());
+    };
+    std::fs::write(&p, path.to_text("radcast view camera path"))
+        .with_context(|| format!("writing {}", p.display()))?;
     eprintln!(
         "view: saved {} ({} keyframes{})",
         p.display(),
