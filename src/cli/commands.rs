@@ -138,9 +138,8 @@ pub fn run(cli: Cli) -> Result<()> {
 /// (`interactive`) puts the solver at low priority and the display on every core, so the
 /// frame rate holds while the solver runs (it gets the display's sequential parts and the
 /// pauses of the 60 fps cap); `stream`, which runs flat out, gives each a core, as a
-/// recording wants the solution to advance per frame (at low priority the solver took three
-/// times as many frames to converge along the Cornell walk: its last snapshot came at frame
-/// 121-127 instead of 36-41).
+/// recording wants the solution to advance per frame (at low priority the solver takes
+/// several times as many frames to converge: `docs/performance.md`).
 fn display_options(
     scene: &Scene,
     a: &DisplayArgs,
