@@ -62,6 +62,57 @@ fn info_describes_a_toml_and_an_mgf_scene() {
 }
 
 #[test]
+fn mgf_warnings_strict_quiet_and_the_chosen_camera() {
+    let f = "tests/fixtures/mgf/tolerated/stray_line.mgf";
+    let out = radcast(&["info", f]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (o, e) = (text(&out.stdout), text(&out.stderr));
+    assert!(
+        e.contains(&format!("radcast: warning: {f}:5: unknown entity \"/usr/")),
+        "{e}"
+    );
+    assert!(o.contains("unknown 1 skipped 0"), "{o}");
+    assert!(o.contains("warnings   1 (unknown 1)"), "{o}");
+    // The camera block is valid TOML for a scene's [camera].
+    let block: String = o
+        .lines()
+        .skip_while(|l| *l != "[camera]")
+        .take_while(|l| !l.starts_with("loaded in"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(
+        block.contains("eye = [") && block.contains("vfov = "),
+        "{o}"
+    );
+    let scene = format!(
+        "{block}[materials.w]\ndiffuse = [0.5, 0.5, 0.5]\n[[objects]]\nshape = \"sphere\"\n\
+         center = [0.0, 0.0, 0.0]\nradius = 1.0\nmaterial = \"w\"\n"
+    );
+    radcast::scene::toml::parse(&scene, Path::new("/v/c.toml")).unwrap();
+
+    // --quiet silences the warnings, not the count.
+    let out = radcast(&["info", f, "--quiet"]);
+    assert!(out.status.success());
+    assert!(
+        !text(&out.stderr).contains("warning"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(text(&out.stdout).contains("warnings   1 (unknown 1)"));
+
+    // --strict makes the unknown entity an error at its line, for info and the other commands.
+    for args in [vec!["info", f, "--strict"], vec!["--strict", "solve", f]] {
+        let out = radcast(&args);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let e = text(&out.stderr);
+        assert!(
+            e.contains(&format!("{f}:5:")) && e.contains("strict"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
 fn a_bad_scene_fails_with_file_and_line() {
     let scratch = Scratch::new("a_bad_scene_fails_with_file_and_line");
     let bad = scratch.join("bad.toml");

@@ -9,6 +9,9 @@ use radcast::{luminance, Rgb};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+mod support;
+use support::Scratch;
+
 fn manifest() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
@@ -441,7 +444,6 @@ fn errors_name_file_and_line() {
         ("v a =\nv b =\n\nf a b\n", 4, "three vertices"),
         ("xf -t 1 2\n", 1, "-t"),
         ("xf -q\n", 1, "unknown transform"),
-        ("xf\n", 1, "matching"),
         ("cxy 0.9 0.9\n", 1, "impossible"),
         ("rd 1.5\n", 1, "range"),
         ("sides 3\n", 1, "sides"),
@@ -452,7 +454,6 @@ fn errors_name_file_and_line() {
         ),
         ("v a =\n p 0 0 0\nring a 0 1\n", 3, "normal"),
         ("v a =\n p 0 0 0\n n 0 0 1\nring a 2 1\n", 4, "radii"),
-        ("# comment\n\\\n\u{1}\n", 2, "not an MGF entity"),
         ("v a =\n p 0 0 \\\n 0 0\n", 2, "argument"),
         ("cmix 1 nope\n", 1, "undefined colour"),
         ("i\n", 1, "file name"),
@@ -580,4 +581,369 @@ fn upper_case_extension_loads_everywhere() {
     let s = radcast::scene::Scene::load(&p).unwrap();
     assert_eq!(s.objects.len(), 1);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tolerance: what the MGF parser library accepts loads, with a warning, unless strict.
+
+fn strict() -> mgf::MgfOptions {
+    mgf::MgfOptions { strict: true }
+}
+
+fn load_tolerated(
+    name: &str,
+    options: &mgf::MgfOptions,
+) -> Result<(Imported, mgf::MgfReport), SceneError> {
+    mgf::load_objects_with(
+        &fixture(&format!("tolerated/{name}")),
+        &Similarity::IDENTITY,
+        options,
+    )
+}
+
+/// Each tolerated case: its fixture, the line the warning (and the strict error) points at,
+/// a phrase of the warning, and a check of the geometry and materials it yields.
+#[allow(clippy::type_complexity)]
+const TOLERATED: &[(&str, usize, &str, fn(&Imported))] = &[
+    (
+        "stray_line.mgf",
+        5,
+        "unknown entity \"/usr/people/someone/models/table.rad\"",
+        |i| {
+            assert_eq!(i.objects.len(), 1);
+            assert_eq!(i.objects[0].name.as_deref(), Some("table"));
+            assert!(close(centre(i, 0), Vec3::new(0.5, 0.5, 0.0), 1e-6));
+        },
+    ),
+    ("lost_p.mgf", 3, "unknown entity \"0\"", |i| {
+        assert_eq!(i.objects.len(), 1);
+        let b = i.objects[0].shape.bounds();
+        assert!(close(b.min, Vec3::ZERO, 1e-4) && close(b.max, Vec3::new(2.0, 2.0, 0.0), 1e-4));
+        assert!((i.objects[0].shape.area() - 2.0).abs() < 1e-5);
+    }),
+    ("cxy_y0.mgf", 3, "neutral colour", |i| {
+        // rd 0.5 of the neutral colour: grey 0.5.
+        assert!(
+            close(i.materials[0].diffuse, Vec3::splat(0.5), 1e-5),
+            "{:?}",
+            i.materials[0]
+        );
+    }),
+    ("ir_negative.mgf", 4, "using 0", |i| {
+        assert_eq!(i.materials[0].ior, 1.5);
+    }),
+    ("xf_pop.mgf", 8, "xf end without a matching xf", |i| {
+        assert_eq!(i.objects.len(), 3);
+        assert!(close(centre(i, 0), Vec3::new(11.0, 2.0, 3.0), 1e-5));
+        assert!(close(centre(i, 1), Vec3::new(1.0, 2.0, 3.0), 1e-5));
+        assert!(close(centre(i, 2), Vec3::new(1.0, 2.0, 3.0), 1e-5));
+    }),
+    (
+        "negative_scale.mgf",
+        4,
+        "reflection through the origin",
+        |i| {
+            assert!(close(centre(i, 0), Vec3::new(-2.0, -4.0, -6.0), 1e-5));
+            assert!((i.objects[0].shape.area() - 4.0 * std::f32::consts::PI).abs() < 1e-4);
+        },
+    ),
+    ("ies_malformed.mgf", 2, "ies: -m needs a multiplier", |i| {
+        assert_eq!(i.objects.len(), 1);
+    }),
+    ("complementary_colour.mgf", 5, "neutral colour", |i| {
+        assert!(
+            close(i.materials[0].diffuse, Vec3::splat(0.5), 1e-5),
+            "{:?}",
+            i.materials[0]
+        );
+    }),
+];
+
+#[test]
+fn tolerated_cases_load_with_their_warning_and_geometry() {
+    for (name, line, phrase, check) in TOLERATED {
+        let (i, report) = load_tolerated(name, &mgf::MgfOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let place = format!("tolerated/{name}:{line}: ");
+        let w = i
+            .warnings
+            .iter()
+            .find(|w| w.contains(&place))
+            .unwrap_or_else(|| panic!("{name}: no warning at {place}: {:?}", i.warnings));
+        assert!(w.contains(phrase), "{name}: {w}");
+        assert!(report.warnings.total() >= 1);
+        check(&i);
+    }
+}
+
+#[test]
+fn strict_makes_every_tolerated_case_an_error() {
+    for (name, line, _, _) in TOLERATED {
+        let e = load_tolerated(name, &strict()).expect_err(name);
+        assert!(e.file.ends_with(format!("tolerated/{name}")), "{name}: {e}");
+        assert_eq!(e.line, *line, "{name}: {e}");
+        assert!(e.message.contains("strict"), "{name}: {e}");
+    }
+    // Exactly what strict mode does not change: the files that load without a tolerance.
+    assert!(mgf::load_objects_with(&soda_path(), &Similarity::IDENTITY, &strict()).is_ok());
+}
+
+#[test]
+fn unknown_entities_are_reported_once_and_all_counted() {
+    let text = "frob 1\n0 0 0\n\\\n\u{1}\u{7f}\n/x/y.rad\nv a =\n p 0 0 0\nsph a 1\n";
+    let (i, report) = mgf::parse_str_with(
+        text,
+        Path::new("/virtual/u.mgf"),
+        &Similarity::IDENTITY,
+        &mgf::MgfOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(i.objects.len(), 1);
+    assert_eq!(report.stats.unknown, 4);
+    assert_eq!(report.warnings.count("unknown"), 4);
+    let unknown: Vec<&String> = i
+        .warnings
+        .iter()
+        .filter(|w| w.contains("unknown"))
+        .collect();
+    assert_eq!(unknown.len(), 2, "{unknown:?}");
+    assert!(
+        unknown[0].starts_with("/virtual/u.mgf:1: unknown entity \"frob\""),
+        "{}",
+        unknown[0]
+    );
+    assert!(unknown[1].contains("3 more \"unknown\"") && unknown[1].contains("4 in all"));
+    let e = mgf::parse_str_with(
+        text,
+        Path::new("/virtual/u.mgf"),
+        &Similarity::IDENTITY,
+        &strict(),
+    )
+    .unwrap_err();
+    assert_eq!(
+        (e.line, e.message.contains("\"frob\" is not an MGF entity")),
+        (1, true),
+        "{e}"
+    );
+    // A non-printable keyword is shown escaped.
+    let e = mgf::parse_str_with(
+        "\u{1}\n",
+        Path::new("/v.mgf"),
+        &Similarity::IDENTITY,
+        &strict(),
+    )
+    .unwrap_err();
+    assert!(e.message.contains("\\u{1}"), "{e}");
+}
+
+#[test]
+fn warnings_are_grouped_by_kind_with_counts() {
+    // Nine degenerate spheres: five shown with file and line, one line for the other four.
+    let mut text = String::from("v a =\n p 0 0 0\n");
+    for _ in 0..9 {
+        text.push_str("sph a 0\n");
+    }
+    let (i, report) = mgf::parse_str_with(
+        &text,
+        Path::new("/v/g.mgf"),
+        &Similarity::IDENTITY,
+        &mgf::MgfOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(report.warnings.count("degenerate"), 9);
+    assert_eq!(report.warnings.counts(), "degenerate 9");
+    assert_eq!(i.warnings.len(), 6, "{:?}", i.warnings);
+    assert!(
+        i.warnings[0].starts_with("/v/g.mgf:3: "),
+        "{}",
+        i.warnings[0]
+    );
+    assert!(
+        i.warnings[5].contains("4 more \"degenerate\""),
+        "{}",
+        i.warnings[5]
+    );
+}
+
+#[test]
+fn toml_import_strict_option() {
+    let dir = Scratch::new("toml-import-strict");
+    std::fs::copy(
+        fixture("tolerated/stray_line.mgf"),
+        dir.join("stray_line.mgf"),
+    )
+    .unwrap();
+    let scene = |strict: &str| {
+        format!(
+            "[camera]\neye = [0.0, 0.0, -5.0]\ntarget = [0.0, 0.0, 0.0]\nup = [0.0, 1.0, 0.0]\n\
+             vfov = 40.0\nwidth = 8\nheight = 8\n\n[[import]]\nfile = \"stray_line.mgf\"\n{strict}"
+        )
+    };
+    let path = dir.join("s.toml");
+    std::fs::write(&path, scene("")).unwrap();
+    let s = radcast::scene::Scene::load(&path).unwrap();
+    assert_eq!(s.objects.len(), 1);
+    assert!(s
+        .warnings
+        .iter()
+        .any(|w| w.contains("stray_line.mgf:5: unknown entity")));
+    // The command line's strictness reaches the imports.
+    let e = radcast::scene::Scene::load_with(&path, &strict()).unwrap_err();
+    assert!(e.file.ends_with("stray_line.mgf") && e.line == 5, "{e}");
+    std::fs::write(&path, scene("strict = true\n")).unwrap();
+    let e = radcast::scene::Scene::load(&path).unwrap_err();
+    assert!(e.file.ends_with("stray_line.mgf") && e.line == 5, "{e}");
+    std::fs::write(&path, scene("strict = 1\n")).unwrap();
+    let e = radcast::scene::Scene::load(&path).unwrap_err();
+    assert!(e.file.ends_with("s.toml") && e.line == 11, "{e}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Default cameras.
+
+#[test]
+fn interior_gets_a_camera_inside_at_eye_height() {
+    let s = radcast::scene::Scene::load(&fixture("interior_room.mgf")).unwrap();
+    let c = &s.camera;
+    assert!(close(c.eye, Vec3::new(3.0, 2.0, 1.6), 1e-5), "{c:?}");
+    assert_eq!(c.up, Vec3::Z);
+    let d = (c.target - c.eye).normalize();
+    assert!(close(d, Vec3::X, 1e-6), "{c:?}");
+    assert!(s.bounds().contains(c.eye));
+
+    let s = radcast::scene::Scene::load(&fixture("exterior_lamp.mgf")).unwrap();
+    assert!(!s.bounds().contains(s.camera.eye), "{:?}", s.camera);
+}
+
+#[test]
+fn camera_block_reads_back_as_the_same_camera() {
+    for f in ["interior_room.mgf", "exterior_lamp.mgf"] {
+        let s = radcast::scene::Scene::load(&fixture(f)).unwrap();
+        let block = radcast::scene::toml::camera_block(&s.camera);
+        let text = format!(
+            "{block}\n[materials.w]\ndiffuse = [0.5, 0.5, 0.5]\n\n[[objects]]\nshape = \"sphere\"\n\
+             center = [0.0, 0.0, 0.0]\nradius = 1.0\nmaterial = \"w\"\n"
+        );
+        let t = radcast::scene::toml::parse(&text, Path::new("/v/c.toml"))
+            .unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!(t.camera, s.camera, "{block}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Mutation fuzzing of every shipped MGF file: no panic, and every error names a file and a
+// line. Seeded, and bounded in time: each file gets a share of a fixed budget.
+
+/// xorshift64*: a seeded generator, enough to pick mutations.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// One mutation of `text`: truncation, deleted lines, flipped bytes or duplicated lines.
+fn mutate(text: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let lines: Vec<&[u8]> = text.split_inclusive(|&b| b == b'\n').collect();
+    match rng.below(4) {
+        0 => text[..rng.below(text.len() + 1)].to_vec(),
+        1 => {
+            let mut out = Vec::with_capacity(text.len());
+            let k = 1 + rng.below(3);
+            let drop: Vec<usize> = (0..k).map(|_| rng.below(lines.len())).collect();
+            for (i, l) in lines.iter().enumerate() {
+                if !drop.contains(&i) {
+                    out.extend_from_slice(l);
+                }
+            }
+            out
+        }
+        2 => {
+            let mut out = text.to_vec();
+            for _ in 0..1 + rng.below(8) {
+                if out.is_empty() {
+                    break;
+                }
+                let i = rng.below(out.len());
+                out[i] ^= 1 << rng.below(8);
+            }
+            out
+        }
+        _ => {
+            let mut out = Vec::with_capacity(text.len() + 256);
+            let k = rng.below(lines.len());
+            for (i, l) in lines.iter().enumerate() {
+                out.extend_from_slice(l);
+                if i == k {
+                    for _ in 0..1 + rng.below(3) {
+                        out.extend_from_slice(l);
+                    }
+                }
+            }
+            out
+        }
+    }
+}
+
+fn shipped_mgf_files() -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    let mut stack = vec![
+        manifest().join("scenes"),
+        manifest().join("tests/fixtures"),
+        manifest().join("../shared/scenes-mgf"),
+    ];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x.eq_ignore_ascii_case("mgf")) {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+#[test]
+fn mutated_shipped_files_never_panic_and_errors_have_file_and_line() {
+    let files = shipped_mgf_files();
+    assert!(files.len() >= 10, "{files:?}");
+    // A few seconds in all in the dev profile, shared evenly; at least 3 mutations a file.
+    let budget = std::time::Duration::from_secs_f64(4.0 / files.len() as f64);
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let (mut runs, mut errors) = (0usize, 0usize);
+    for f in &files {
+        let text = std::fs::read(f).unwrap();
+        let t = Instant::now();
+        let mut n = 0;
+        while n < 3 || t.elapsed() < budget {
+            let m = mutate(&text, &mut rng);
+            let m = String::from_utf8_lossy(&m);
+            for options in [mgf::MgfOptions::default(), strict()] {
+                let r = std::panic::catch_unwind(|| {
+                    mgf::parse_str_with(&m, f, &Similarity::IDENTITY, &options)
+                });
+                let r =
+                    r.unwrap_or_else(|_| panic!("panic on a mutation of {}:\n{m}", f.display()));
+                if let Err(e) = r {
+                    errors += 1;
+                    assert!(!e.file.as_os_str().is_empty(), "{e}");
+                    assert!(e.line > 0, "an error without a line: {e}");
+                }
+            }
+            n += 1;
+        }
+        runs += n;
+    }
+    eprintln!("{runs} mutations of {} files, {errors} errors", files.len());
 }

@@ -11,6 +11,13 @@ pub struct Cli {
     /// Worker threads for parallel work (default: all cores).
     #[arg(long, global = true)]
     pub threads: Option<usize>,
+    /// MGF: unknown entities and the cases the reader tolerates are errors (as `strict = true`
+    /// in every `[[import]]`).
+    #[arg(long, global = true)]
+    pub strict: bool,
+    /// Do not print the warnings of loading a scene (`info` still counts them).
+    #[arg(long, global = true)]
+    pub quiet: bool,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,

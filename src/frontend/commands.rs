@@ -9,11 +9,13 @@ use crate::render::full::{self, FullParams, FullStats};
 use crate::render::lighttrace::{self, LightTraceParams};
 use crate::render::reference::{self, ReferenceParams};
 use crate::render::{flat, CameraRig};
+use crate::scene::mgf::MgfOptions;
 use crate::scene::Scene;
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Runs a parsed command line.
@@ -28,6 +30,8 @@ pub fn run(cli: Cli) -> Result<()> {
         .thread_name(|i| format!("pool-{i}"))
         .build_global()
         .context("setting up the thread pool")?;
+    STRICT.store(cli.strict, Ordering::Relaxed);
+    QUIET.store(cli.quiet, Ordering::Relaxed);
     match cli.command {
         Command::Info { scene, json } => info(&scene, json),
         Command::Reference(args) => reference_cmd(&args),
@@ -213,11 +217,27 @@ fn view_cmd(
     bail!("this radcast was built without its window: build it with `cargo build --release --features window`, or use `radcast stream` for frames without one")
 }
 
-fn load(path: &Path) -> Result<Scene> {
-    let scene = Scene::load(path)?;
-    for w in &scene.warnings {
-        eprintln!("radcast: warning: {w}");
+// --strict and --quiet (set by `run`; read by `load` and `info` only).
+static STRICT: AtomicBool = AtomicBool::new(false);
+static QUIET: AtomicBool = AtomicBool::new(false);
+
+fn mgf_options() -> MgfOptions {
+    MgfOptions {
+        strict: STRICT.load(Ordering::Relaxed),
     }
+}
+
+fn print_warnings(warnings: &[String]) {
+    if !QUIET.load(Ordering::Relaxed) {
+        for w in warnings {
+            eprintln!("radcast: warning: {w}");
+        }
+    }
+}
+
+fn load(path: &Path) -> Result<Scene> {
+    let scene = Scene::load_with(path, &mgf_options())?;
+    print_warnings(&scene.warnings);
     Ok(scene)
 }
 
@@ -240,13 +260,11 @@ fn display_exposure(scene: &Scene, exposure: Option<f32>) -> Result<f32> {
 fn info(path: &Path, as_json: bool) -> Result<()> {
     let t0 = Instant::now();
     // An MGF file also reports the counts of the entities it holds.
-    let (scene, mgf_stats) = if Scene::is_mgf(path) {
-        let (scene, stats) = crate::scene::mgf::load_scene_with_stats(path)?;
+    let (scene, mgf_report) = if Scene::is_mgf(path) {
+        let (scene, report) = crate::scene::mgf::load_scene_with(path, &mgf_options())?;
         let scene = scene.checked(path)?;
-        for w in &scene.warnings {
-            eprintln!("radcast: warning: {w}");
-        }
-        (scene, Some(stats))
+        print_warnings(&scene.warnings);
+        (scene, Some(report))
     } else {
         (load(path)?, None)
     };
@@ -277,7 +295,9 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
             "bounds": { "min": b.min.to_array(), "max": b.max.to_array() },
             "warnings": scene.warnings.len(),
             "load_seconds": load_s,
-            "mgf_entities": mgf_stats,
+            "mgf_entities": mgf_report.as_ref().map(|r| r.stats),
+            "mgf_warnings": mgf_report.as_ref().map(|r| &r.warnings),
+            "camera_toml": crate::scene::toml::camera_block(&scene.camera),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -327,7 +347,7 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
         scene.camera.width,
         scene.camera.height
     );
-    if let Some(m) = mgf_stats {
+    if let Some(m) = mgf_report.as_ref().map(|r| r.stats) {
         println!(
             "mgf        f {} fh {} sph {} cyl {} cone {} ring {} torus {} prism {} i {} ies {} \
              unknown {} skipped {}",
@@ -345,7 +365,21 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
             m.skipped
         );
     }
-    println!("warnings   {}", scene.warnings.len());
+    match &mgf_report {
+        Some(r) if r.warnings.total() > 0 => {
+            println!(
+                "warnings   {} ({})",
+                r.warnings.total(),
+                r.warnings.counts()
+            )
+        }
+        Some(_) => println!("warnings   0"),
+        None => println!("warnings   {}", scene.warnings.len()),
+    }
+    if mgf_report.is_some() {
+        // The camera radcast chose for the MGF file, to paste into a TOML scene.
+        print!("{}", crate::scene::toml::camera_block(&scene.camera));
+    }
     println!("loaded in  {load_s:.3} s");
     Ok(())
 }

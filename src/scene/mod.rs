@@ -178,10 +178,16 @@ pub fn check_image_size(width: u32, height: u32) -> Result<(), String> {
 impl Scene {
     /// Loads a scene file, choosing the loader by extension (`.toml`, `.mgf`).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        Scene::load_with(path, &mgf::MgfOptions::default())
+    }
+
+    /// [`Scene::load`] with the options of the MGF reader (for an MGF file, and for the MGF
+    /// files a TOML scene imports).
+    pub fn load_with(path: &Path, options: &mgf::MgfOptions) -> Result<Scene, SceneError> {
         let ext = path.extension().and_then(|e| e.to_str());
         let scene = match ext.map(str::to_ascii_lowercase).as_deref() {
-            Some("mgf") => mgf::load_scene(path)?,
-            Some("toml") => toml::load(path)?,
+            Some("mgf") => mgf::load_scene_with(path, options)?.0,
+            Some("toml") => toml::load_with(path, options)?,
             _ => {
                 return Err(SceneError::new(
                     path,

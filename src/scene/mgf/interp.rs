@@ -4,8 +4,9 @@ use super::color::Color;
 use super::context::{Component, MgfMaterial, Vertex};
 use super::geom::{self, decompose_face, Prim, NONPLANAR_WARNING};
 use super::lexer::{tokenize, Entity};
+use super::warn::WarningSummary;
 use super::xform::{Xf, XfSpec};
-use super::{parse_int, parse_number, MgfStats};
+use super::{parse_int, parse_number, MgfOptions, MgfStats};
 use crate::material::Material;
 use crate::scene::{Imported, MaterialId, Object, SceneError};
 use glam::DVec3;
@@ -19,8 +20,6 @@ const MAX_DEPTH: usize = 64;
 const MAX_WORK: u64 = 50_000_000;
 /// Most primitives one load may produce.
 const MAX_PRIMS: usize = 5_000_000;
-/// Warnings of one kind kept before they are only counted.
-const WARNINGS_PER_KIND: usize = 20;
 
 /// Name of the unnamed material in radcast (cannot clash: MGF names begin with a letter).
 pub(super) const UNNAMED_MATERIAL: &str = "(unnamed)";
@@ -114,38 +113,6 @@ pub(super) struct Pending {
     pub line: usize,
 }
 
-/// Warnings, capped per kind.
-#[derive(Default)]
-pub(super) struct Warnings {
-    pub list: Vec<String>,
-    counts: HashMap<&'static str, usize>,
-}
-
-impl Warnings {
-    pub fn push(&mut self, kind: &'static str, msg: String) {
-        let n = self.counts.entry(kind).or_insert(0);
-        *n += 1;
-        if *n <= WARNINGS_PER_KIND {
-            self.list.push(msg);
-        }
-    }
-
-    fn finish(&mut self) {
-        let mut extra: Vec<_> = self
-            .counts
-            .iter()
-            .filter(|(_, &n)| n > WARNINGS_PER_KIND)
-            .collect();
-        extra.sort();
-        for (kind, n) in extra {
-            self.list.push(format!(
-                "... {} more \"{kind}\" warnings not shown",
-                n - WARNINGS_PER_KIND
-            ));
-        }
-    }
-}
-
 pub(super) struct Loader {
     files: HashMap<PathBuf, Rc<FileData>>,
     pub file_names: Vec<PathBuf>,
@@ -160,18 +127,18 @@ pub(super) struct Loader {
     cache: HashMap<(u64, bool), u32>,
     pub out_materials: Vec<Material>,
     pub pending: Vec<Pending>,
-    pub warnings: Warnings,
+    pub warnings: WarningSummary,
+    options: MgfOptions,
     pub stats: MgfStats,
     work: u64,
     depth: usize,
-    unknown_seen: HashMap<String, ()>,
     material_notes: std::collections::HashSet<(String, String)>,
 }
 
 type Res<T> = Result<T, SceneError>;
 
 impl Loader {
-    pub fn new(outer: Xf) -> Self {
+    pub fn new(outer: Xf, options: MgfOptions) -> Self {
         Loader {
             files: HashMap::new(),
             file_names: Vec::new(),
@@ -186,11 +153,11 @@ impl Loader {
             cache: HashMap::new(),
             out_materials: Vec::new(),
             pending: Vec::new(),
-            warnings: Warnings::default(),
+            warnings: WarningSummary::default(),
+            options,
             stats: MgfStats::default(),
             work: 0,
             depth: 0,
-            unknown_seen: HashMap::new(),
             material_notes: Default::default(),
         }
     }
@@ -206,7 +173,6 @@ impl Loader {
         self.chain.push(key);
         self.run_file(&data)?;
         self.chain.pop();
-        self.warnings.finish();
         Ok(())
     }
 
@@ -276,8 +242,9 @@ impl Loader {
         while i < end {
             let e = &data.entities[i];
             self.charge(data, e.line)?;
+            let at = At { data, fidx, e };
             if e.keyword() == "xf" && !e.args().is_empty() {
-                let spec = XfSpec::parse(e.args()).map_err(|m| self.err(data, e.line, m))?;
+                let spec = self.xf_spec(&at, e.args())?;
                 let n = spec.instance_count();
                 if n == 1 {
                     self.push_xf(spec.instance(0));
@@ -309,13 +276,16 @@ impl Loader {
             }
             if e.keyword() == "xf" {
                 if self.xf.len() <= xf_base {
-                    return Err(self.err(
-                        data,
-                        e.line,
-                        "xf end without a matching xf in this file",
-                    ));
+                    // The parser library returns "OK" here ("should be error?"); popping a
+                    // transform of an enclosing file would move its geometry, so the end is
+                    // ignored.
+                    self.tolerate(
+                        &at,
+                        "xf end without a matching xf in this file; ignored".into(),
+                    )?;
+                } else {
+                    self.xf.pop();
                 }
-                self.xf.pop();
                 i += 1;
                 continue;
             }
@@ -343,410 +313,510 @@ impl Loader {
         };
     }
 
+    /// Executes one entity (every keyword but `xf`, which [`Loader::run`] handles): a short
+    /// dispatch to one function per kind of entity.
     fn entity(&mut self, data: &Rc<FileData>, fidx: usize, e: &Entity) -> Res<()> {
-        let args = e.args();
-        let line = e.line;
-        let bad = |m: String| SceneError::new(&data.path, line, m);
-        let count = |n: usize| -> Res<()> {
-            if args.len() == n {
-                Ok(())
+        let at = At { data, fidx, e };
+        match e.keyword() {
+            "o" => self.object(&at),
+            "i" => self.include_entity(&at),
+            "ies" => self.ies(&at),
+            "c" => self
+                .colors
+                .select(e.args(), "colour", |c| c)
+                .map_err(|m| at.bad(m)),
+            "cxy" => self.cxy(&at),
+            "cspec" => self.cspec(&at),
+            "cct" => self.cct(&at),
+            "cmix" => self.cmix(&at),
+            "m" => self.material(&at),
+            "sides" => self.sides(&at),
+            "rd" | "td" | "ed" => self.diffuse_component(&at),
+            "rs" | "ts" => self.specular_component(&at),
+            "ir" => self.ir(&at),
+            "v" => self
+                .vertices
+                .select(e.args(), "vertex", |v| v)
+                .map_err(|m| at.bad(m)),
+            "p" | "n" => self.point_or_normal(&at),
+            "f" => self.face_entity(&at),
+            "fh" => self.face_with_holes(&at),
+            "sph" => self.sphere(&at),
+            "cyl" => self.cylinder(&at),
+            "cone" => self.cone(&at),
+            "ring" => self.ring(&at),
+            "torus" => self.torus(&at),
+            "prism" => self.prism(&at),
+            _ => self.unknown(&at),
+        }
+    }
+
+    /// A check where radcast would be stricter than the parser library: an error in strict
+    /// mode, else a warning of kind `tolerated` and the caller goes on with its documented
+    /// value.
+    fn tolerate(&mut self, at: &At, msg: String) -> Res<()> {
+        if self.options.strict {
+            return Err(at.bad(format!("{msg} (an error in strict mode)")));
+        }
+        self.warnings
+            .push("tolerated", format!("{}: {msg}", at.place()));
+        Ok(())
+    }
+
+    /// An entity that is not MGF: ignored with one warning and counted, as the parser
+    /// library's `mg_defuhand` does; an error in strict mode (its `mg_uhand = NULL`).
+    fn unknown(&mut self, at: &At) -> Res<()> {
+        // Keywords come from arbitrary bytes: show them escaped and bounded.
+        let mut kw: String = at.e.keyword().chars().take(40).collect();
+        if kw.len() < at.e.keyword().len() {
+            kw.push_str("...");
+        }
+        let kw = kw.escape_debug().to_string();
+        if self.options.strict {
+            return Err(at.bad(format!(
+                "\"{kw}\" is not an MGF entity (unknown entities are errors in strict mode)"
+            )));
+        }
+        self.stats.unknown += 1;
+        self.warnings.push(
+            "unknown",
+            format!(
+                "{}: unknown entity \"{kw}\" ignored, as the MGF parser library does",
+                at.place()
+            ),
+        );
+        Ok(())
+    }
+
+    fn object(&mut self, at: &At) -> Res<()> {
+        match at.args() {
+            [] => {
+                if self.objects.pop().is_none() {
+                    self.warnings.push(
+                        "unbalanced",
+                        format!("{}: \"o\" without an open object; ignored", at.place()),
+                    );
+                }
+            }
+            [name] => self.objects.push(name.clone()),
+            _ => return Err(at.bad("\"o\" takes at most one name")),
+        }
+        self.update_object_name();
+        Ok(())
+    }
+
+    fn include_entity(&mut self, at: &At) -> Res<()> {
+        let args = at.args();
+        let Some(name) = args.first() else {
+            return Err(at.bad("\"i\" needs a file name"));
+        };
+        let spec = self.xf_spec(at, &args[1..])?;
+        self.include(at.data, at.line(), name, &spec)
+    }
+
+    /// Transform arguments; a negative `-s` (which the parser library multiplies in as it is)
+    /// is tolerated as a point reflection through the origin times `|s|`.
+    fn xf_spec(&mut self, at: &At, args: &[String]) -> Res<XfSpec> {
+        let spec = XfSpec::parse(args).map_err(|m| at.bad(m))?;
+        if spec.negative_scale {
+            self.tolerate(
+                at,
+                "negative transform scale -s: applied as a reflection through the origin \
+                 times |s|"
+                    .into(),
+            )?;
+        }
+        Ok(spec)
+    }
+
+    fn ies(&mut self, at: &At) -> Res<()> {
+        let args = at.args();
+        let name = args.first().map_or("", String::as_str);
+        // The parser library discards `ies` without looking at its arguments: a malformed one
+        // is only an error in strict mode.
+        if let Err(m) = check_ies_args(args) {
+            self.tolerate(at, format!("ies: {m}"))?;
+        }
+        self.stats.ies += 1;
+        self.warnings.push(
+            "ies",
+            format!(
+                "{}: IES luminaire \"{name}\" not loaded: radcast has no goniometric light \
+                 sources",
+                at.place()
+            ),
+        );
+        Ok(())
+    }
+
+    fn cxy(&mut self, at: &At) -> Res<()> {
+        at.count(2)?;
+        let (x, y) = (at.num(0)?, at.num(1)?);
+        let c = match Color::from_xy(x, y) {
+            Ok(c) => c,
+            // The parser library's check: x >= 0, y >= 0, x + y <= 1. Inside it, only a y of
+            // (nearly) 0 has no colour: there is nothing to divide by.
+            Err(_) if x >= 0.0 && y >= 0.0 && x + y <= 1.0 + 1e-9 => {
+                self.tolerate(
+                    at,
+                    format!(
+                        "chromaticity ({x}, {y}) has no luminance to scale by (y = 0); using \
+                         the neutral colour (1/3, 1/3)"
+                    ),
+                )?;
+                Color::default()
+            }
+            Err(m) => return Err(at.bad(m)),
+        };
+        *self.colors.get_mut() = c;
+        Ok(())
+    }
+
+    fn cspec(&mut self, at: &At) -> Res<()> {
+        let args = at.args();
+        if args.len() < 4 {
+            return Err(at.bad("\"cspec\" needs l_min l_max and at least two values"));
+        }
+        let v: Vec<f64> = (0..args.len()).map(|k| at.num(k)).collect::<Res<_>>()?;
+        let c = Color::from_spectrum(v[0], v[1], &v[2..]).map_err(|m| at.bad(m))?;
+        *self.colors.get_mut() = c;
+        Ok(())
+    }
+
+    fn cct(&mut self, at: &At) -> Res<()> {
+        at.count(1)?;
+        let c = Color::blackbody(at.num(0)?).map_err(|m| at.bad(m))?;
+        *self.colors.get_mut() = c;
+        Ok(())
+    }
+
+    fn cmix(&mut self, at: &At) -> Res<()> {
+        let args = at.args();
+        if args.is_empty() || !args.len().is_multiple_of(2) {
+            return Err(at.bad("\"cmix\" takes pairs of weight and colour name"));
+        }
+        let mut parts = Vec::new();
+        for (k, pair) in args.chunks(2).enumerate() {
+            let w = at.num(2 * k)?;
+            let c = *self
+                .colors
+                .named
+                .get(&pair[1])
+                .ok_or_else(|| at.bad(format!("undefined colour \"{}\"", pair[1])))?;
+            parts.push((w, c));
+        }
+        let c = Color::mix(&parts).map_err(|m| at.bad(m))?;
+        *self.colors.get_mut() = c;
+        Ok(())
+    }
+
+    fn material(&mut self, at: &At) -> Res<()> {
+        let id = &mut self.next_id;
+        let fresh = |mut s: MatSlot| {
+            *id += 1;
+            s.id = *id;
+            s
+        };
+        self.materials
+            .select(at.args(), "material", fresh)
+            .map_err(|m| at.bad(m))
+    }
+
+    fn sides(&mut self, at: &At) -> Res<()> {
+        at.count(1)?;
+        let n = parse_int(&at.args()[0]).map_err(|m| at.bad(m))?;
+        if n != 1 && n != 2 {
+            return Err(at.bad(format!("sides must be 1 or 2, got {n}")));
+        }
+        self.edit_material(|m| m.sides = n as u8);
+        Ok(())
+    }
+
+    /// `rd`, `td`, `ed`.
+    fn diffuse_component(&mut self, at: &At) -> Res<()> {
+        at.count(1)?;
+        let v = at.num(0)?;
+        let kw = at.e.keyword();
+        let max = if kw == "ed" { f64::INFINITY } else { 1.0 };
+        if !(0.0..=max).contains(&v) {
+            return Err(at.bad(format!("{kw} {v} is out of range 0..={max}")));
+        }
+        let comp = self.component(at, v)?;
+        let kw = kw.to_owned();
+        self.edit_material(|m| match kw.as_str() {
+            "rd" => m.rd = comp,
+            "td" => m.td = comp,
+            _ => m.ed = comp,
+        });
+        Ok(())
+    }
+
+    /// `rs`, `ts`.
+    fn specular_component(&mut self, at: &At) -> Res<()> {
+        at.count(2)?;
+        let (v, a) = (at.num(0)?, at.num(1)?);
+        let kw = at.e.keyword();
+        if !(0.0..=1.0).contains(&v) {
+            return Err(at.bad(format!("{kw} {v} is out of range 0..=1")));
+        }
+        if a < 0.0 {
+            return Err(at.bad(format!("{kw} roughness {a} must be >= 0")));
+        }
+        let comp = self.component(at, v)?;
+        let refl = kw == "rs";
+        self.edit_material(|m| {
+            if refl {
+                m.rs = comp;
+                m.rs_alpha = a;
             } else {
-                Err(bad(format!(
-                    "\"{}\" takes {n} argument(s), got {}",
-                    e.keyword(),
-                    args.len()
-                )))
+                m.ts = comp;
+                m.ts_alpha = a;
+            }
+        });
+        Ok(())
+    }
+
+    fn ir(&mut self, at: &At) -> Res<()> {
+        at.count(2)?;
+        let (re, mut im) = (at.num(0)?, at.num(1)?);
+        if re <= 0.0 {
+            return Err(at.bad(format!("ir {re} {im}: need n_real > 0")));
+        }
+        if im < 0.0 {
+            // The parser library only checks n_real; the imaginary part does not change
+            // radcast's material (the metal's reflection is in rs), so 0 loses nothing.
+            self.tolerate(at, format!("ir imaginary part {im} is negative; using 0"))?;
+            im = 0.0;
+        }
+        self.edit_material(|m| m.ir = (re, im));
+        Ok(())
+    }
+
+    fn point_or_normal(&mut self, at: &At) -> Res<()> {
+        at.count(3)?;
+        let v = DVec3::new(at.num(0)?, at.num(1)?, at.num(2)?);
+        if at.e.keyword() == "p" {
+            self.vertices.get_mut().p = v;
+        } else {
+            self.vertices.get_mut().n = v;
+        }
+        Ok(())
+    }
+
+    fn face_entity(&mut self, at: &At) -> Res<()> {
+        self.stats.faces += 1;
+        let args = at.args();
+        if args.len() < 3 {
+            return Err(at.bad(format!(
+                "a face needs at least three vertices, got {}",
+                args.len()
+            )));
+        }
+        let outer = self.world_points(args).map_err(|m| at.bad(m))?;
+        self.face(at.data, at.fidx, at.line(), outer, Vec::new());
+        Ok(())
+    }
+
+    fn face_with_holes(&mut self, at: &At) -> Res<()> {
+        self.stats.faces_with_holes += 1;
+        let mut contours = at.args().split(|a| a == "-");
+        let outer_names = contours.next().unwrap_or(&[]);
+        if outer_names.len() < 3 {
+            return Err(at.bad("a face needs at least three vertices in its outer contour"));
+        }
+        let outer = self.world_points(outer_names).map_err(|m| at.bad(m))?;
+        let mut holes = Vec::new();
+        for h in contours {
+            if h.len() < 3 {
+                return Err(at.bad("every hole of an fh face needs at least three vertices"));
+            }
+            holes.push(self.world_points(h).map_err(|m| at.bad(m))?);
+        }
+        self.face(at.data, at.fidx, at.line(), outer, holes);
+        Ok(())
+    }
+
+    fn sphere(&mut self, at: &At) -> Res<()> {
+        self.stats.spheres += 1;
+        at.count(2)?;
+        let v = self.vertex(&at.args()[0]).map_err(|m| at.bad(m))?;
+        let r = at.num(1)?;
+        if r == 0.0 {
+            self.skip(at.data, at.line(), "sphere with zero radius");
+            return Ok(());
+        }
+        if r < 0.0 {
+            self.inward(at.data, at.line(), "sphere");
+        }
+        let xf = self.top();
+        let prim = Prim::Sphere {
+            center: xf.point(v.p),
+            radius: r.abs() * xf.scale,
+        };
+        self.emit(at.fidx, at.line(), prim);
+        Ok(())
+    }
+
+    fn cylinder(&mut self, at: &At) -> Res<()> {
+        self.stats.cylinders += 1;
+        at.count(3)?;
+        let a = self.vertex(&at.args()[0]).map_err(|m| at.bad(m))?;
+        let r = at.num(1)?;
+        let b = self.vertex(&at.args()[2]).map_err(|m| at.bad(m))?;
+        if r == 0.0 || a.p == b.p {
+            self.skip(
+                at.data,
+                at.line(),
+                "cylinder with zero radius or zero length",
+            );
+            return Ok(());
+        }
+        if r < 0.0 {
+            self.inward(at.data, at.line(), "cylinder");
+        }
+        let xf = self.top();
+        let prim = Prim::Cylinder {
+            base: xf.point(a.p),
+            top: xf.point(b.p),
+            radius: r.abs() * xf.scale,
+        };
+        self.emit(at.fidx, at.line(), prim);
+        Ok(())
+    }
+
+    fn cone(&mut self, at: &At) -> Res<()> {
+        self.stats.cones += 1;
+        at.count(4)?;
+        let a = self.vertex(&at.args()[0]).map_err(|m| at.bad(m))?;
+        let r0 = at.num(1)?;
+        let b = self.vertex(&at.args()[2]).map_err(|m| at.bad(m))?;
+        let r1 = at.num(3)?;
+        if r0 * r1 < 0.0 {
+            return Err(at.bad(format!("cone radii {r0} and {r1} have opposite signs")));
+        }
+        if (r0 == 0.0 && r1 == 0.0) || a.p == b.p {
+            self.skip(
+                at.data,
+                at.line(),
+                "cone with two zero radii or zero length",
+            );
+            return Ok(());
+        }
+        if r0 < 0.0 || r1 < 0.0 {
+            self.inward(at.data, at.line(), "cone");
+        }
+        let xf = self.top();
+        let (base, top, s) = (xf.point(a.p), xf.point(b.p), xf.scale);
+        let prim = if r0 == r1 {
+            Prim::Cylinder {
+                base,
+                top,
+                radius: r0.abs() * s,
+            }
+        } else {
+            Prim::Cone {
+                base,
+                r0: r0.abs() * s,
+                top,
+                r1: r1.abs() * s,
             }
         };
-        let num = |s: &String| parse_number(s).map_err(|m| bad(format!("{}: {m}", e.keyword())));
-        match e.keyword() {
-            "o" => match args {
-                [] => {
-                    if self.objects.pop().is_none() {
-                        self.warnings.push(
-                            "unbalanced",
-                            format!(
-                                "{}:{line}: \"o\" without an open object; ignored",
-                                data.path.display()
-                            ),
-                        );
-                    }
-                    self.update_object_name();
-                }
-                [name] => {
-                    self.objects.push(name.clone());
-                    self.update_object_name();
-                }
-                _ => return Err(bad("\"o\" takes at most one name".into())),
-            },
-            "i" => {
-                let Some(name) = args.first() else {
-                    return Err(bad("\"i\" needs a file name".into()));
-                };
-                let spec = XfSpec::parse(&args[1..]).map_err(bad)?;
-                self.include(data, line, name, &spec)?;
-            }
-            "ies" => {
-                let Some(name) = args.first() else {
-                    return Err(bad("\"ies\" needs a file name".into()));
-                };
-                let mut rest = &args[1..];
-                if rest.first().map(String::as_str) == Some("-m") {
-                    let m = rest
-                        .get(1)
-                        .ok_or_else(|| bad("ies -m needs a multiplier".into()))?;
-                    num(m)?;
-                    rest = &rest[2..];
-                }
-                XfSpec::parse(rest).map_err(bad)?;
-                self.stats.ies += 1;
-                self.warnings.push(
-                    "ies",
-                    format!("{}:{line}: IES luminaire \"{name}\" not loaded: radcast has no goniometric light sources", data.path.display()),
-                );
-            }
-            "c" => self.colors.select(args, "colour", |c| c).map_err(bad)?,
-            "cxy" => {
-                count(2)?;
-                let c = Color::from_xy(num(&args[0])?, num(&args[1])?).map_err(bad)?;
-                *self.colors.get_mut() = c;
-            }
-            "cspec" => {
-                if args.len() < 4 {
-                    return Err(bad(
-                        "\"cspec\" needs l_min l_max and at least two values".into()
-                    ));
-                }
-                let v: Vec<f64> = args.iter().map(num).collect::<Res<_>>()?;
-                let c = Color::from_spectrum(v[0], v[1], &v[2..]).map_err(bad)?;
-                *self.colors.get_mut() = c;
-            }
-            "cct" => {
-                count(1)?;
-                let c = Color::blackbody(num(&args[0])?).map_err(bad)?;
-                *self.colors.get_mut() = c;
-            }
-            "cmix" => {
-                if args.is_empty() || !args.len().is_multiple_of(2) {
-                    return Err(bad("\"cmix\" takes pairs of weight and colour name".into()));
-                }
-                let mut parts = Vec::new();
-                for pair in args.chunks(2) {
-                    let w = num(&pair[0])?;
-                    let c = *self
-                        .colors
-                        .named
-                        .get(&pair[1])
-                        .ok_or_else(|| bad(format!("undefined colour \"{}\"", pair[1])))?;
-                    parts.push((w, c));
-                }
-                let c = Color::mix(&parts).map_err(bad)?;
-                *self.colors.get_mut() = c;
-            }
-            "m" => {
-                let id = &mut self.next_id;
-                let fresh = |mut s: MatSlot| {
-                    *id += 1;
-                    s.id = *id;
-                    s
-                };
-                self.materials
-                    .select(args, "material", fresh)
-                    .map_err(bad)?;
-            }
-            "sides" => {
-                count(1)?;
-                let n = parse_int(&args[0]).map_err(bad)?;
-                if n != 1 && n != 2 {
-                    return Err(bad(format!("sides must be 1 or 2, got {n}")));
-                }
-                self.edit_material(|m| m.sides = n as u8);
-            }
-            "rd" | "td" | "ed" => {
-                count(1)?;
-                let v = num(&args[0])?;
-                let max = if e.keyword() == "ed" {
-                    f64::INFINITY
-                } else {
-                    1.0
-                };
-                if !(0.0..=max).contains(&v) {
-                    return Err(bad(format!(
-                        "{} {v} is out of range 0..={max}",
-                        e.keyword()
-                    )));
-                }
-                let comp = self.component(v).map_err(bad)?;
-                let kw = e.keyword().to_owned();
-                self.edit_material(|m| match kw.as_str() {
-                    "rd" => m.rd = comp,
-                    "td" => m.td = comp,
-                    _ => m.ed = comp,
-                });
-            }
-            "rs" | "ts" => {
-                count(2)?;
-                let v = num(&args[0])?;
-                let a = num(&args[1])?;
-                if !(0.0..=1.0).contains(&v) {
-                    return Err(bad(format!("{} {v} is out of range 0..=1", e.keyword())));
-                }
-                if a < 0.0 {
-                    return Err(bad(format!("{} roughness {a} must be >= 0", e.keyword())));
-                }
-                let comp = self.component(v).map_err(bad)?;
-                let refl = e.keyword() == "rs";
-                self.edit_material(|m| {
-                    if refl {
-                        m.rs = comp;
-                        m.rs_alpha = a;
-                    } else {
-                        m.ts = comp;
-                        m.ts_alpha = a;
-                    }
-                });
-            }
-            "ir" => {
-                count(2)?;
-                let (re, im) = (num(&args[0])?, num(&args[1])?);
-                if re <= 0.0 || im < 0.0 {
-                    return Err(bad(format!(
-                        "ir {re} {im}: need n_real > 0 and n_imag >= 0"
-                    )));
-                }
-                self.edit_material(|m| m.ir = (re, im));
-            }
-            "v" => self.vertices.select(args, "vertex", |v| v).map_err(bad)?,
-            "p" | "n" => {
-                count(3)?;
-                let v = DVec3::new(num(&args[0])?, num(&args[1])?, num(&args[2])?);
-                if e.keyword() == "p" {
-                    self.vertices.get_mut().p = v;
-                } else {
-                    self.vertices.get_mut().n = v;
-                }
-            }
-            "f" => {
-                self.stats.faces += 1;
-                if args.len() < 3 {
-                    return Err(bad(format!(
-                        "a face needs at least three vertices, got {}",
-                        args.len()
-                    )));
-                }
-                let outer = self.world_points(args).map_err(bad)?;
-                self.face(data, fidx, line, outer, Vec::new());
-            }
-            "fh" => {
-                self.stats.faces_with_holes += 1;
-                let mut contours = args.split(|a| a == "-");
-                let outer_names = contours.next().unwrap_or(&[]);
-                if outer_names.len() < 3 {
-                    return Err(bad(
-                        "a face needs at least three vertices in its outer contour".into(),
-                    ));
-                }
-                let outer = self.world_points(outer_names).map_err(bad)?;
-                let mut holes = Vec::new();
-                for h in contours {
-                    if h.len() < 3 {
-                        return Err(bad(
-                            "every hole of an fh face needs at least three vertices".into(),
-                        ));
-                    }
-                    holes.push(self.world_points(h).map_err(bad)?);
-                }
-                self.face(data, fidx, line, outer, holes);
-            }
-            "sph" => {
-                self.stats.spheres += 1;
-                count(2)?;
-                let v = self.vertex(&args[0]).map_err(bad)?;
-                let r = num(&args[1])?;
-                if r == 0.0 {
-                    self.skip(data, line, "sphere with zero radius");
-                    return Ok(());
-                }
-                if r < 0.0 {
-                    self.inward(data, line, "sphere");
-                }
-                let xf = self.top();
-                self.emit(
-                    fidx,
-                    line,
-                    Prim::Sphere {
-                        center: xf.point(v.p),
-                        radius: r.abs() * xf.scale,
-                    },
-                );
-            }
-            "cyl" => {
-                self.stats.cylinders += 1;
-                count(3)?;
-                let a = self.vertex(&args[0]).map_err(bad)?;
-                let r = num(&args[1])?;
-                let b = self.vertex(&args[2]).map_err(bad)?;
-                if r == 0.0 || a.p == b.p {
-                    self.skip(data, line, "cylinder with zero radius or zero length");
-                    return Ok(());
-                }
-                if r < 0.0 {
-                    self.inward(data, line, "cylinder");
-                }
-                let xf = self.top();
-                self.emit(
-                    fidx,
-                    line,
-                    Prim::Cylinder {
-                        base: xf.point(a.p),
-                        top: xf.point(b.p),
-                        radius: r.abs() * xf.scale,
-                    },
-                );
-            }
-            "cone" => {
-                self.stats.cones += 1;
-                count(4)?;
-                let a = self.vertex(&args[0]).map_err(bad)?;
-                let r0 = num(&args[1])?;
-                let b = self.vertex(&args[2]).map_err(bad)?;
-                let r1 = num(&args[3])?;
-                if r0 * r1 < 0.0 {
-                    return Err(bad(format!("cone radii {r0} and {r1} have opposite signs")));
-                }
-                if (r0 == 0.0 && r1 == 0.0) || a.p == b.p {
-                    self.skip(data, line, "cone with two zero radii or zero length");
-                    return Ok(());
-                }
-                if r0 < 0.0 || r1 < 0.0 {
-                    self.inward(data, line, "cone");
-                }
-                let xf = self.top();
-                let (base, top, s) = (xf.point(a.p), xf.point(b.p), xf.scale);
-                let prim = if r0 == r1 {
-                    Prim::Cylinder {
-                        base,
-                        top,
-                        radius: r0.abs() * s,
-                    }
-                } else {
-                    Prim::Cone {
-                        base,
-                        r0: r0.abs() * s,
-                        top,
-                        r1: r1.abs() * s,
-                    }
-                };
-                self.emit(fidx, line, prim);
-            }
-            "ring" => {
-                self.stats.rings += 1;
-                count(3)?;
-                let v = self.vertex(&args[0]).map_err(bad)?;
-                let (rmin, rmax) = (num(&args[1])?, num(&args[2])?);
-                if rmin < 0.0 || rmax < rmin {
-                    return Err(bad(format!(
-                        "ring radii {rmin} {rmax}: need 0 <= rmin < rmax"
-                    )));
-                }
-                if v.n == DVec3::ZERO {
-                    return Err(bad(format!(
-                        "ring centre \"{}\" has no normal (n)",
-                        args[0]
-                    )));
-                }
-                if rmax == rmin {
-                    self.skip(data, line, "ring with equal radii");
-                    return Ok(());
-                }
-                let xf = self.top();
-                let normal = xf.vector(v.n).normalize();
-                self.emit(
-                    fidx,
-                    line,
-                    Prim::Disc {
-                        center: xf.point(v.p),
-                        normal,
-                        radius: rmax * xf.scale,
-                        inner: rmin * xf.scale,
-                    },
-                );
-            }
-            "torus" => {
-                self.stats.tori += 1;
-                count(3)?;
-                let v = self.vertex(&args[0]).map_err(bad)?;
-                let (rmin, rmax) = (num(&args[1])?, num(&args[2])?);
-                if rmin * rmax < 0.0 || rmax == 0.0 || rmax.abs() <= rmin.abs() {
-                    return Err(bad(format!(
-                        "torus radii {rmin} {rmax}: need |rmin| < |rmax| with equal signs"
-                    )));
-                }
-                if v.n == DVec3::ZERO {
-                    return Err(bad(format!(
-                        "torus centre \"{}\" has no normal (n)",
-                        args[0]
-                    )));
-                }
-                if rmax < 0.0 {
-                    self.inward(data, line, "torus");
-                }
-                // The inner half of a torus faces its axis; radcast cones face away from it.
-                if self.current_material().orientation_matters() {
-                    self.warnings.push(
-                        "inward",
-                        format!(
-                            "{}:{line}: the inner half of a torus is made of outward-facing cones",
-                            data.path.display()
-                        ),
-                    );
-                }
-                let xf = self.top();
-                let n = xf.vector(v.n).normalize();
-                let (a, b) = (rmin.abs() * xf.scale, rmax.abs() * xf.scale);
-                for p in geom::torus_bands(xf.point(v.p), n, (a + b) / 2.0, (b - a) / 2.0) {
-                    self.emit(fidx, line, p);
-                }
-            }
-            "prism" => {
-                self.stats.prisms += 1;
-                if args.len() < 4 {
-                    return Err(bad(
-                        "a prism needs at least three vertices and a length".into()
-                    ));
-                }
-                let len = num(&args[args.len() - 1])?;
-                let base = self.world_points(&args[..args.len() - 1]).map_err(bad)?;
-                let n = geom::newell(&base);
-                if len == 0.0 || n.length() <= 0.0 || n.is_nan() {
-                    self.skip(data, line, "prism with zero length or a zero-area base");
-                    return Ok(());
-                }
-                let d = -n.normalize() * len * self.top().scale;
-                let top: Vec<DVec3> = base.iter().rev().map(|p| *p + d).collect();
-                self.face(data, fidx, line, base.clone(), Vec::new());
-                self.face(data, fidx, line, top, Vec::new());
-                for p in geom::prism_sides(&base, d) {
-                    self.emit(fidx, line, p);
-                }
-            }
-            kw => {
-                if !kw.chars().all(|c| c.is_ascii_graphic())
-                    || !kw.starts_with(|c: char| c.is_ascii_alphabetic())
-                {
-                    return Err(bad(format!("\"{kw}\" is not an MGF entity")));
-                }
-                self.stats.unknown += 1;
-                if self.unknown_seen.insert(kw.to_owned(), ()).is_none() {
-                    self.warnings.push(
-                        "unknown",
-                        format!(
-                            "{}:{line}: unknown entity \"{kw}\" ignored (and any later ones)",
-                            data.path.display()
-                        ),
-                    );
-                }
-            }
+        self.emit(at.fidx, at.line(), prim);
+        Ok(())
+    }
+
+    fn ring(&mut self, at: &At) -> Res<()> {
+        self.stats.rings += 1;
+        at.count(3)?;
+        let v = self.vertex(&at.args()[0]).map_err(|m| at.bad(m))?;
+        let (rmin, rmax) = (at.num(1)?, at.num(2)?);
+        if rmin < 0.0 || rmax < rmin {
+            return Err(at.bad(format!("ring radii {rmin} {rmax}: need 0 <= rmin < rmax")));
+        }
+        if v.n == DVec3::ZERO {
+            return Err(at.bad(format!(
+                "ring centre \"{}\" has no normal (n)",
+                at.args()[0]
+            )));
+        }
+        if rmax == rmin {
+            self.skip(at.data, at.line(), "ring with equal radii");
+            return Ok(());
+        }
+        let xf = self.top();
+        let prim = Prim::Disc {
+            center: xf.point(v.p),
+            normal: xf.vector(v.n).normalize(),
+            radius: rmax * xf.scale,
+            inner: rmin * xf.scale,
+        };
+        self.emit(at.fidx, at.line(), prim);
+        Ok(())
+    }
+
+    fn torus(&mut self, at: &At) -> Res<()> {
+        self.stats.tori += 1;
+        at.count(3)?;
+        let v = self.vertex(&at.args()[0]).map_err(|m| at.bad(m))?;
+        let (rmin, rmax) = (at.num(1)?, at.num(2)?);
+        if rmin * rmax < 0.0 || rmax == 0.0 || rmax.abs() <= rmin.abs() {
+            return Err(at.bad(format!(
+                "torus radii {rmin} {rmax}: need |rmin| < |rmax| with equal signs"
+            )));
+        }
+        if v.n == DVec3::ZERO {
+            return Err(at.bad(format!(
+                "torus centre \"{}\" has no normal (n)",
+                at.args()[0]
+            )));
+        }
+        if rmax < 0.0 {
+            self.inward(at.data, at.line(), "torus");
+        }
+        // The inner half of a torus faces its axis; radcast cones face away from it.
+        if self.current_material().orientation_matters() {
+            self.warnings.push(
+                "inward",
+                format!(
+                    "{}: the inner half of a torus is made of outward-facing cones",
+                    at.place()
+                ),
+            );
+        }
+        let xf = self.top();
+        let n = xf.vector(v.n).normalize();
+        let (a, b) = (rmin.abs() * xf.scale, rmax.abs() * xf.scale);
+        for p in geom::torus_bands(xf.point(v.p), n, (a + b) / 2.0, (b - a) / 2.0) {
+            self.emit(at.fidx, at.line(), p);
+        }
+        Ok(())
+    }
+
+    fn prism(&mut self, at: &At) -> Res<()> {
+        self.stats.prisms += 1;
+        let args = at.args();
+        if args.len() < 4 {
+            return Err(at.bad("a prism needs at least three vertices and a length"));
+        }
+        let len = at.num(args.len() - 1)?;
+        let base = self
+            .world_points(&args[..args.len() - 1])
+            .map_err(|m| at.bad(m))?;
+        let n = geom::newell(&base);
+        if len == 0.0 || n.length() <= 0.0 || n.is_nan() {
+            self.skip(
+                at.data,
+                at.line(),
+                "prism with zero length or a zero-area base",
+            );
+            return Ok(());
+        }
+        let d = -n.normalize() * len * self.top().scale;
+        let top: Vec<DVec3> = base.iter().rev().map(|p| *p + d).collect();
+        self.face(at.data, at.fidx, at.line(), base.clone(), Vec::new());
+        self.face(at.data, at.fidx, at.line(), top, Vec::new());
+        for p in geom::prism_sides(&base, d) {
+            self.emit(at.fidx, at.line(), p);
         }
         Ok(())
     }
@@ -809,11 +879,19 @@ impl Loader {
         Ok(())
     }
 
-    /// A material component with the current colour, which must be physical.
-    fn component(&self, value: f64) -> Result<Component, String> {
-        let color = *self.colors.get();
+    /// A material component with the current colour. A colour without a physical
+    /// chromaticity (a complementary spectrum with negative values, which the parser library
+    /// converts without a check) is tolerated as the neutral colour.
+    fn component(&mut self, at: &At, value: f64) -> Res<Component> {
+        let mut color = *self.colors.get();
         if !color.is_physical() {
-            return Err("the current colour has no physical chromaticity (a complementary spectrum?) and cannot colour a material".into());
+            self.tolerate(
+                at,
+                "the current colour has no physical chromaticity (a complementary \
+                 spectrum?); the neutral colour is used"
+                    .into(),
+            )?;
+            color = Color::default();
         }
         Ok(Component { value, color })
     }
@@ -962,7 +1040,7 @@ impl Loader {
 
     /// Converts the pending primitives into radcast objects (skipping, with a warning, any the
     /// geometry module rejects).
-    pub fn finish(mut self) -> (Imported, MgfStats) {
+    pub fn finish(mut self) -> (Imported, MgfStats, WarningSummary) {
         let mut objects = Vec::with_capacity(self.pending.len());
         for p in std::mem::take(&mut self.pending) {
             match p.prim.to_shapes() {
@@ -997,10 +1075,69 @@ impl Loader {
         let imported = Imported {
             materials: self.out_materials,
             objects,
-            warnings: self.warnings.list,
+            warnings: self.warnings.lines(),
         };
-        (imported, self.stats)
+        (imported, self.stats, self.warnings)
     }
+}
+
+/// Where an entity is, for its handler: the file, the file's index and the entity.
+struct At<'a> {
+    data: &'a Rc<FileData>,
+    fidx: usize,
+    e: &'a Entity,
+}
+
+impl At<'_> {
+    fn line(&self) -> usize {
+        self.e.line
+    }
+
+    fn args(&self) -> &[String] {
+        self.e.args()
+    }
+
+    /// `file:line`, the prefix of warnings.
+    fn place(&self) -> String {
+        format!("{}:{}", self.data.path.display(), self.e.line)
+    }
+
+    fn bad(&self, msg: impl Into<String>) -> SceneError {
+        SceneError::new(&self.data.path, self.e.line, msg)
+    }
+
+    /// Checks the argument count.
+    fn count(&self, n: usize) -> Res<()> {
+        let got = self.args().len();
+        if got == n {
+            Ok(())
+        } else {
+            Err(self.bad(format!(
+                "\"{}\" takes {n} argument(s), got {got}",
+                self.e.keyword()
+            )))
+        }
+    }
+
+    /// Argument `k` as a finite number.
+    fn num(&self, k: usize) -> Res<f64> {
+        let s = self.args().get(k).map_or("", String::as_str);
+        parse_number(s).map_err(|m| self.bad(format!("{}: {m}", self.e.keyword())))
+    }
+}
+
+/// The arguments of `ies`: a file name, an optional `-m multiplier`, a transform.
+fn check_ies_args(args: &[String]) -> Result<(), String> {
+    if args.is_empty() {
+        return Err("\"ies\" needs a file name".into());
+    }
+    let mut rest = &args[1..];
+    if rest.first().map(String::as_str) == Some("-m") {
+        let m = rest.get(1).ok_or("-m needs a multiplier")?;
+        parse_number(m)?;
+        rest = &rest[2..];
+    }
+    XfSpec::parse(rest).map(|_| ())
 }
 
 fn kind(p: &Prim) -> &'static str {

@@ -3,15 +3,17 @@
 //! Every entity of the specification is understood: `#`, `o`, `xf`, `i`, `ies`, `c`, `cxy`,
 //! `cspec`, `cct`, `cmix`, `m`, `sides`, `rd`, `td`, `ed`, `rs`, `ts`, `ir`, `v`, `p`, `n`,
 //! `f`, `fh`, `sph`, `cyl`, `cone`, `prism`, `ring`, `torus`. Entry points: [`load_scene`]
-//! (a whole scene with a default camera), [`load_objects`] (for TOML `[[import]]`),
-//! [`load_with_stats`] and [`parse_str`] (text, for tests and fuzzing).
+//! (a whole scene with a default camera, [`default_camera`]), [`load_objects`] (for TOML
+//! `[[import]]`), [`load_with_stats`] and [`parse_str`] (text, for tests and fuzzing); the
+//! `_with` forms take [`MgfOptions`] and return an [`MgfReport`] (counts and warnings).
 //!
 //! # Syntax
 //!
 //! One entity per line; a backslash before the newline continues it. A line whose first word
 //! begins with `#` is a comment. Numbers are decimal floats; `nan`/`inf` are rejected.
 //! Entities are executed in order, with the named contexts (colours, materials, vertices)
-//! global across included files, as in the reference parser.
+//! global across included files, as in the reference parser. A first word that is not an MGF
+//! keyword is an unknown entity (see "Tolerance").
 //!
 //! # Geometry and transforms
 //!
@@ -84,17 +86,53 @@
 //!
 //! A [`SceneError`] with file and line for: a wrong argument count, a non-number or non-finite
 //! number, an out-of-range value, an undefined colour/material/vertex, a face with fewer than
-//! three vertices, an unreadable include, an include cycle (the chain is printed), an `xf` pop
-//! without a push in the same file, cone radii of opposite signs, a ring or torus without a
-//! normal, and an entity keyword that is not a printable word. Unknown but well-formed
-//! keywords are ignored with a warning, as the spec asks (forward compatibility).
+//! three vertices, an unreadable include, an include cycle (the chain is printed), cone radii
+//! of opposite signs, a ring or torus without a normal, and whatever the table below keeps as
+//! an error.
+//!
+//! # Tolerance: the reader against the MGF parser library
+//!
+//! Real exports contain lines the parser library (mgflib: `parser.c`, `context.c`, `xf.c`)
+//! accepts. Every check of this reader was compared with it. Where radcast would be stricter,
+//! the entity is accepted with a warning (kind `tolerated`, or `unknown`) and the value below;
+//! where it is as strict, the error stays. With [`MgfOptions::strict`] (`--strict`, or
+//! `strict = true` in a TOML `[[import]]`) every tolerated case is an error again.
+//!
+//! | Input | mgflib | radcast |
+//! |---|---|---|
+//! | Unknown entity: any first word that is not an MGF keyword, e.g. a stray Radiance file name `/usr/.../table.rad`, or a point line that lost its `p` (`0 0 0`) | `mg_defuhand`: ignored, first one reported, all counted in `mg_nunknown` | **warn**: ignored; the first reported with file, line and keyword, all counted ([`MgfStats::unknown`], `info`). A vertex whose `p` line was lost keeps its default point (0, 0, 0) |
+//! | `cxy x y` with y = 0 (x >= 0, x + y <= 1) | accepted (x, y >= 0, x + y <= 1) | **warn**: the neutral colour x = y = 1/3 (a y = 0 chromaticity has no luminance to scale by) |
+//! | `cxy` with x < 0, y < 0 or x + y > 1 | error | error |
+//! | A material component set while the colour has no physical chromaticity (a `cspec`/`cmix` with negative values) | converted without a check | **warn**: the neutral colour |
+//! | `ir n k` with k < 0 | accepted (only n <= 0 is an error) | **warn**: k = 0 (k does not change radcast's material) |
+//! | `ir` with n <= 0 | error | error |
+//! | `xf` end with no open transform in the file | returns OK ("should be error?") | **warn**: ignored (an enclosing file's transform is never popped) |
+//! | `xf -s s` with s < 0 | multiplied in as it is | **warn**: a reflection through the origin times abs(s) (faces keep mirrored normals) |
+//! | `xf -s 0`, an unknown `xf` option, missing option values | error | error |
+//! | `ies` with malformed arguments | discarded unread | **warn** (the luminaire is skipped in any case) |
+//! | `rd`, `td`, `rs`, `ts` outside 0..=1; `ed` < 0; roughness < 0 | error | error |
+//! | `sides` other than 1 or 2 | error | error |
+//! | Wrong argument counts, non-numbers, undefined names, `c`/`m`/`v` forms, `fh` holes of fewer than 3 vertices | error | error |
+//! | `f` with fewer than 3 vertices | left to the program (translators: error) | error |
+//! | `cone` radii of opposite signs; `ring` with rmin < 0 or rmax < rmin; `ring`/`torus` without a normal; impossible `torus` radii | error | error |
+//! | Degenerate primitives: zero radius, zero length, two zero cone radii, `ring` with rmin = rmax, zero `prism` length | error (`MG_EILL`) for cones, rings, prisms | **warn**: skipped (kind `degenerate`), as before |
+//! | `o` end without an open object; unbalanced `xf`/`o` at the end of a file | error for `o` | **warn** (kind `unbalanced`) |
+//! | Non-finite numbers (`1e999`) | `atof` gives inf | error: no geometry or colour can be made of them |
+//! | Lines of 4096 characters or more, more than 1023 words (`MG_MAXLINE`, `MG_MAXARGC` of version 2.0) | error | accepted |
+//!
+//! Warnings are grouped by kind ([`WarningSummary`]): each kind is counted, its first few
+//! (one for unknown entities, as mgflib) are kept with file and line, and a last line gives
+//! the count of the others.
 
 pub mod color;
 mod context;
 mod geom;
 mod interp;
 mod lexer;
+mod warn;
 mod xform;
+
+pub use warn::{WarningKind, WarningSummary};
 
 use super::{Camera, Imported, Scene, SceneError, Similarity};
 use glam::{DMat3, DVec3, Vec3};
@@ -132,18 +170,41 @@ pub struct MgfStats {
     pub primitives: usize,
 }
 
-/// Loads an MGF file as a whole scene with a default camera.
-///
-/// The camera looks along +z at the centre of the scene bounds from outside them (from the
-/// -z side, a little above the centre), with +y up, a 45 degree vertical field of view,
-/// 512 x 512 pixels, far enough back that the bounding sphere fits the view.
+/// How the reader treats what the MGF parser library would accept but radcast would not read
+/// exactly (see "Tolerance" in the module doc).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MgfOptions {
+    /// Unknown entities and every tolerated case are errors (with file and line) instead of
+    /// warnings: the parser library with `mg_uhand = NULL`, and radcast's exact reading.
+    pub strict: bool,
+}
+
+/// What a load found besides the geometry: the entity counts and the warnings by kind.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct MgfReport {
+    /// Counts of the entities read.
+    pub stats: MgfStats,
+    /// The warnings, grouped by kind (also in the `warnings` of the scene or import, as the
+    /// lines [`WarningSummary::lines`] gives).
+    pub warnings: WarningSummary,
+}
+
+/// Loads an MGF file as a whole scene with a default camera (see [`default_camera`]).
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    load_scene_with_stats(path).map(|(s, _)| s)
+    load_scene_with(path, &MgfOptions::default()).map(|(s, _)| s)
 }
 
 /// [`load_scene`] with the entity counts.
 pub fn load_scene_with_stats(path: &Path) -> Result<(Scene, MgfStats), SceneError> {
-    let (imported, stats) = load_with_stats(path, &Similarity::IDENTITY)?;
+    load_scene_with(path, &MgfOptions::default()).map(|(s, r)| (s, r.stats))
+}
+
+/// [`load_scene`] with options, and the counts and warnings of the load.
+pub fn load_scene_with(
+    path: &Path,
+    options: &MgfOptions,
+) -> Result<(Scene, MgfReport), SceneError> {
+    let (imported, report) = load_objects_with(path, &Similarity::IDENTITY, options)?;
     let camera = default_camera(&imported);
     let scene = Scene {
         camera,
@@ -151,7 +212,7 @@ pub fn load_scene_with_stats(path: &Path) -> Result<(Scene, MgfStats), SceneErro
         objects: imported.objects,
         warnings: imported.warnings,
     };
-    Ok((scene, stats))
+    Ok((scene, report))
 }
 
 /// Reads the objects and materials of an MGF file, placed with `xf` (applied outermost).
@@ -161,10 +222,19 @@ pub fn load_objects(path: &Path, xf: &Similarity) -> Result<Imported, SceneError
 
 /// [`load_objects`] with the entity counts.
 pub fn load_with_stats(path: &Path, xf: &Similarity) -> Result<(Imported, MgfStats), SceneError> {
+    load_objects_with(path, xf, &MgfOptions::default()).map(|(i, r)| (i, r.stats))
+}
+
+/// [`load_objects`] with options, and the counts and warnings of the load.
+pub fn load_objects_with(
+    path: &Path,
+    xf: &Similarity,
+    options: &MgfOptions,
+) -> Result<(Imported, MgfReport), SceneError> {
     let bytes = std::fs::read(path)
         .map_err(|e| SceneError::new(path, 0, format!("cannot read MGF file: {e}")))?;
     let text = String::from_utf8_lossy(&bytes);
-    parse_str_with_stats(&text, path, xf)
+    parse_str_with(&text, path, xf, options)
 }
 
 /// Parses MGF text as if it were the file `path` (includes resolve relative to its folder).
@@ -178,13 +248,23 @@ pub fn parse_str_with_stats(
     path: &Path,
     xf: &Similarity,
 ) -> Result<(Imported, MgfStats), SceneError> {
+    parse_str_with(text, path, xf, &MgfOptions::default()).map(|(i, r)| (i, r.stats))
+}
+
+/// [`parse_str`] with options, and the counts and warnings of the load.
+pub fn parse_str_with(
+    text: &str,
+    path: &Path,
+    xf: &Similarity,
+    options: &MgfOptions,
+) -> Result<(Imported, MgfReport), SceneError> {
     let outer = similarity_to_xf(xf).ok_or_else(|| {
         SceneError::new(path, 0, "the placement transform must have a finite scale > 0 and finite rotation and translation")
     })?;
-    let mut loader = interp::Loader::new(outer);
+    let mut loader = interp::Loader::new(outer, *options);
     loader.run_text(text, path)?;
-    let (imported, stats) = loader.finish();
-    Ok((imported, stats))
+    let (imported, stats, warnings) = loader.finish();
+    Ok((imported, MgfReport { stats, warnings }))
 }
 
 fn similarity_to_xf(s: &Similarity) -> Option<xform::Xf> {
@@ -202,8 +282,25 @@ fn similarity_to_xf(s: &Similarity) -> Option<xform::Xf> {
     })
 }
 
-/// The default camera for an imported scene (see [`load_scene`]).
-fn default_camera(imported: &Imported) -> Camera {
+/// Eye height above the floor of an interior, in metres (MGF's unit).
+const EYE_HEIGHT: f64 = 1.6;
+
+/// The default camera of an MGF scene, which has none of its own.
+///
+/// - An **interior** gets a viewpoint inside it. A scene is an interior when it has emitters,
+///   every emitter's centre lies inside the bounds (not within 1% of their extent of a side
+///   across the up axis), and there is geometry around the viewpoint: rays from it along both
+///   directions of the two horizontal axes and straight up all meet a surface. The up axis is
+///   the axis along which the bounds are thinnest (MGF has no convention; a floor plan is wider
+///   than it is tall). The viewpoint is the centre of the bounds across the up axis, at eye
+///   height: [`EYE_HEIGHT`] above the bottom of the bounds, at most half their height. It looks
+///   along the longest horizontal axis (towards +), with a 60 degree vertical field of view.
+/// - Anything else is seen from outside: looking along +z at the centre of the bounds from the
+///   -z side, a little above the centre, with +y up, a 45 degree vertical field of view, far
+///   enough back that the bounding sphere fits the view.
+///
+/// Both are 512 x 512 pixels with exposure 1.
+pub fn default_camera(imported: &Imported) -> Camera {
     let (lo, hi) =
         imported
             .objects
@@ -212,7 +309,71 @@ fn default_camera(imported: &Imported) -> Camera {
                 let b = o.shape.bounds();
                 (lo.min(b.min), hi.max(b.max))
             });
-    camera_for_bounds(lo.as_dvec3(), hi.as_dvec3())
+    interior_camera(imported, lo.as_dvec3(), hi.as_dvec3())
+        .unwrap_or_else(|| camera_for_bounds(lo.as_dvec3(), hi.as_dvec3()))
+}
+
+/// The interior viewpoint of [`default_camera`], or `None` when the scene is not an interior.
+fn interior_camera(imported: &Imported, lo: DVec3, hi: DVec3) -> Option<Camera> {
+    if !(lo.is_finite() && hi.is_finite() && lo.cmplt(hi).all()) {
+        return None;
+    }
+    let ext = hi - lo;
+    let up = (0..3).min_by(|&a, &b| ext[a].total_cmp(&ext[b]))?;
+    let (h1, h2) = ((up + 1) % 3, (up + 2) % 3);
+    let emissive = |o: &crate::scene::Object| {
+        imported
+            .materials
+            .get(o.material.0 as usize)
+            .is_some_and(|m| m.is_emissive())
+    };
+    let mut emitters = imported.objects.iter().filter(|o| emissive(o)).peekable();
+    emitters.peek()?;
+    for o in emitters {
+        let c = o.shape.bounds().center().as_dvec3();
+        for a in [h1, h2] {
+            let margin = 0.01 * ext[a];
+            if c[a] <= lo[a] + margin || c[a] >= hi[a] - margin {
+                return None;
+            }
+        }
+    }
+    let mut eye = (lo + hi) * 0.5;
+    eye[up] = lo[up] + EYE_HEIGHT.min(0.5 * ext[up]);
+    let axis = |a: usize, sign: f64| {
+        let mut d = DVec3::ZERO;
+        d[a] = sign;
+        d
+    };
+    let enclosed = [
+        axis(h1, 1.0),
+        axis(h1, -1.0),
+        axis(h2, 1.0),
+        axis(h2, -1.0),
+        axis(up, 1.0),
+    ]
+    .iter()
+    .all(|d| {
+        let ray = crate::geometry::Ray::new(eye.as_vec3(), d.as_vec3());
+        imported
+            .objects
+            .iter()
+            .any(|o| o.shape.intersect_t(&ray, 0.0, f32::INFINITY).is_some())
+    });
+    if !enclosed {
+        return None;
+    }
+    let long = if ext[h1] >= ext[h2] { h1 } else { h2 };
+    let target = eye + axis(long, 0.5 * ext[long]);
+    Some(Camera {
+        eye: eye.as_vec3(),
+        target: target.as_vec3(),
+        up: axis(up, 1.0).as_vec3(),
+        vfov: 60.0,
+        width: 512,
+        height: 512,
+        exposure: 1.0,
+    })
 }
 
 fn camera_for_bounds(lo: DVec3, hi: DVec3) -> Camera {
@@ -256,7 +417,7 @@ mod tests {
     use std::path::PathBuf;
 
     fn parse(text: &str) -> Result<interp::Loader, SceneError> {
-        let mut l = interp::Loader::new(xform::Xf::IDENTITY);
+        let mut l = interp::Loader::new(xform::Xf::IDENTITY, MgfOptions::default());
         l.run_text(text, &PathBuf::from("/nonexistent/t.mgf"))?;
         Ok(l)
     }
@@ -342,7 +503,7 @@ mod tests {
         for f in files.iter().filter(|f| f.exists()) {
             let text = std::fs::read_to_string(f).unwrap();
             let t = std::time::Instant::now();
-            let mut l = interp::Loader::new(xform::Xf::IDENTITY);
+            let mut l = interp::Loader::new(xform::Xf::IDENTITY, MgfOptions::default());
             let r = l.run_text(&text, f);
             eprintln!("parsed in {:.2} ms", t.elapsed().as_secs_f64() * 1e3);
             assert!(r.is_ok(), "{}: {:?}", f.display(), r.err());
@@ -351,9 +512,9 @@ mod tests {
                 f.display(),
                 l.pending.len(),
                 l.stats,
-                l.warnings.list.len()
+                l.warnings.total()
             );
-            for w in l.warnings.list.iter().take(8) {
+            for w in l.warnings.lines().iter().take(8) {
                 eprintln!("   {w}");
             }
         }

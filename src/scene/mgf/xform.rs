@@ -84,12 +84,16 @@ enum Repeat {
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct XfSpec {
     groups: Vec<(Repeat, Xf)>,
+    /// Some `-s` was negative: applied as a point reflection through the origin times `|s|`
+    /// (the parser library multiplies the matrix by `s` as it is); the caller warns.
+    pub negative_scale: bool,
 }
 
 impl XfSpec {
     /// Parses transform arguments; `Err` is a message for the user.
     pub fn parse(args: &[String]) -> Result<XfSpec, String> {
         let mut groups = vec![(Repeat::Times(1), Xf::IDENTITY)];
+        let mut negative_scale = false;
         let mut i = 0;
         while i < args.len() {
             let flag = args[i].as_str();
@@ -126,13 +130,14 @@ impl XfSpec {
                 "-s" => {
                     let s = nums(1)?[0];
                     i += 2;
-                    if s <= 0.0 {
-                        return Err(format!("transform scale -s {s} must be > 0"));
+                    if s == 0.0 {
+                        return Err(format!("transform scale -s {s} must not be 0"));
                     }
+                    negative_scale |= s < 0.0;
                     Xf {
                         m: DMat3::from_diagonal(DVec3::splat(s)),
                         t: DVec3::ZERO,
-                        scale: s,
+                        scale: s.abs(),
                     }
                 }
                 "-mx" | "-my" | "-mz" => {
@@ -174,7 +179,10 @@ impl XfSpec {
                 last.1 = last.1.then(&step);
             }
         }
-        Ok(XfSpec { groups })
+        Ok(XfSpec {
+            groups,
+            negative_scale,
+        })
     }
 
     /// Number of instances (product of the `-a` counts), saturating.

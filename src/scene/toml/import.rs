@@ -9,8 +9,10 @@ use glam::Quat;
 use std::collections::HashMap;
 
 /// Reads the `import` array and appends each imported file's materials, objects and warnings.
+/// An import is read strictly when `options` asks for it or its own `strict = true` does.
 pub(super) fn read_imports(
     cx: &Ctx,
+    options: &mgf::MgfOptions,
     field: &Field,
     material_ids: &HashMap<String, usize>,
     materials: &mut Vec<Material>,
@@ -32,6 +34,7 @@ pub(super) fn read_imports(
             "translate",
             "materials",
             "exclude_materials",
+            "strict",
         ])?;
         let file_f = t.req("file")?;
         let file = file_f.str()?;
@@ -124,7 +127,14 @@ pub(super) fn read_imports(
             rotation,
             translation,
         };
-        let imported = mgf::load_objects(&path, &xf)?;
+        let strict = match t.get("strict") {
+            None => false,
+            Some(f) => f.bool()?,
+        };
+        let options = mgf::MgfOptions {
+            strict: options.strict || strict,
+        };
+        let (imported, _) = mgf::load_objects_with(&path, &xf, &options)?;
 
         // Imported material index -> this scene's id; None for excluded materials.
         let mut remap: Vec<Option<MaterialId>> = Vec::with_capacity(imported.materials.len());

@@ -75,6 +75,8 @@
 //! scale = 0.0254               # uniform scale > 0, default 1
 //! rotate = [0.0, 90.0, 0.0]    # degrees about x, then y, then z (world axes), default 0
 //! translate = [0.0, 0.0, 0.0]  # default 0; applied after scale and rotation
+//! strict = false               # default false: true makes unknown entities and the cases
+//!                              # the MGF reader tolerates errors (see scene::mgf)
 //! [import.materials]           # optional: imported material name -> this file's material
 //! normal_glass = "glass"
 //! ```
@@ -95,6 +97,7 @@ mod table;
 mod tree;
 
 use crate::material::{Material, MaterialError};
+use crate::scene::mgf::MgfOptions;
 use crate::scene::{Camera, Scene, SceneError};
 use crate::Rgb;
 use std::collections::HashMap;
@@ -104,14 +107,25 @@ use table::{Ctx, Tbl};
 /// Reads and parses a TOML scene file. A file that cannot be read is an error at line 0
 /// carrying the operating system's message.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    load_with(path, &MgfOptions::default())
+}
+
+/// [`load`] with the options of the MGF files it imports (an import's own `strict = true`
+/// also applies).
+pub fn load_with(path: &Path, options: &MgfOptions) -> Result<Scene, SceneError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| SceneError::new(path, 0, format!("cannot read the scene file: {e}")))?;
-    parse(&text, path)
+    parse_with(&text, path, options)
 }
 
 /// Parses the text of a TOML scene file. `path` names the file in errors and is the base for
 /// relative `[[import]]` paths; it is not read.
 pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
+    parse_with(text, path, &MgfOptions::default())
+}
+
+/// [`parse`] with the options of the MGF files it imports.
+pub fn parse_with(text: &str, path: &Path, options: &MgfOptions) -> Result<Scene, SceneError> {
     let cx = Ctx::new(path, text);
     let doc = tree::parse_document(text).map_err(|(message, span)| {
         let line = span.map_or(0, |s| cx.line_of(s.start));
@@ -151,6 +165,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
     if let Some(f) = root.get("import") {
         import::read_imports(
             &cx,
+            options,
             &f,
             &material_ids,
             &mut materials,
@@ -171,6 +186,22 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
         objects,
         warnings,
     })
+}
+
+/// A camera as the `[camera]` table of a TOML scene, ready to paste into one (numbers in
+/// Rust's shortest round-trip form, so reading the block gives back the same camera).
+pub fn camera_block(c: &Camera) -> String {
+    let v = |v: glam::Vec3| format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z);
+    format!(
+        "[camera]\neye = {}\ntarget = {}\nup = {}\nvfov = {:?}\nwidth = {}\nheight = {}\nexposure = {:?}\n",
+        v(c.eye),
+        v(c.target),
+        v(c.up),
+        c.vfov,
+        c.width,
+        c.height,
+        c.exposure
+    )
 }
 
 fn read_camera(t: &Tbl) -> Result<Camera, SceneError> {
