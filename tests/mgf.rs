@@ -193,8 +193,9 @@ fn soda_counts_area_and_power() {
         .filter(|o| imported.materials[o.material.0 as usize].is_emissive())
         .count();
     assert_eq!(emitters, 5);
+    // The shop is an interior: the default camera stands inside it.
     let scene = radcast::scene::Scene::load(&path).unwrap();
-    assert!(!scene.bounds().contains(scene.camera.eye));
+    assert!(scene.bounds().contains(scene.camera.eye), "{:?}", scene.camera);
 }
 
 #[test]
