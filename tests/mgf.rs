@@ -195,7 +195,11 @@ fn soda_counts_area_and_power() {
     assert_eq!(emitters, 5);
     // The shop is an interior: the default camera stands inside it.
     let scene = radcast::scene::Scene::load(&path).unwrap();
-    assert!(scene.bounds().contains(scene.camera.eye), "{:?}", scene.camera);
+    assert!(
+        scene.bounds().contains(scene.camera.eye),
+        "{:?}",
+        scene.camera
+    );
 }
 
 #[test]
@@ -216,6 +220,40 @@ fn load_times() {
     }
 }
 
+/// The counts `info` prints for every MGF file of `../shared/scenes-mgf` (after array and
+/// include expansion: `examp1.mgf` has 23 `f` lines, 19 of them in an `-a 2` array and 4 in an
+/// `-a 15` one): [f, sph, cyl, cone, ring, torus, prism, i, unknown].
+const SHARED_COUNTS: &[(&str, [usize; 9])] = &[
+    ("mgflib-examp1/examp1.mgf", [98, 0, 2, 0, 0, 0, 4, 0, 0]),
+    ("renderpark-etc/Materials/custommats.mgf", [0; 9]),
+    ("renderpark-etc/Materials/dupont.mgf", [0; 9]),
+    ("renderpark-etc/Materials/illums.mgf", [0; 9]),
+    ("renderpark-etc/Materials/macbeth.mgf", [0; 9]),
+    ("renderpark-etc/Materials/munsell.mgf", [0; 9]),
+    ("renderpark-etc/Materials/objects.mgf", [0; 9]),
+    ("renderpark-etc/Materials/realobj.mgf", [0; 9]),
+    (
+        "renderpark-etc/Materials/test.mgf",
+        [2, 0, 0, 0, 0, 0, 0, 5, 0],
+    ),
+    ("renderpark-etc/corridor.mgf", [67, 1, 2, 0, 0, 1, 0, 0, 0]),
+    ("renderpark-etc/cube.mgf", [66, 0, 0, 0, 0, 0, 0, 0, 0]),
+    ("renderpark-etc/examp1.mgf", [98, 0, 2, 0, 0, 0, 4, 0, 0]),
+    (
+        "renderpark-etc/floor_gloss.mgf",
+        [8, 1, 0, 0, 0, 0, 0, 0, 0],
+    ),
+    (
+        "renderpark-etc/office2/office2.mgf",
+        [422, 0, 0, 0, 0, 0, 0, 0, 0],
+    ),
+    (
+        "renderpark-etc/office3/office.mgf",
+        [319, 77, 114, 16, 13, 0, 0, 0, 0],
+    ),
+    ("soda/soda.mgf", [331, 274, 575, 461, 70, 0, 0, 0, 0]),
+];
+
 #[test]
 fn every_shared_mgf_loads() {
     let root = manifest().join("../shared/scenes-mgf");
@@ -226,7 +264,7 @@ fn every_shared_mgf_loads() {
         );
         return;
     }
-    let mut stack = vec![root];
+    let mut stack = vec![root.clone()];
     let mut n = 0;
     while let Some(d) = stack.pop() {
         for e in std::fs::read_dir(&d).unwrap().flatten() {
@@ -235,13 +273,35 @@ fn every_shared_mgf_loads() {
                 stack.push(p);
             } else if p.extension().is_some_and(|x| x == "mgf") {
                 let r = mgf::load_with_stats(&p, &Similarity::IDENTITY);
-                let (i, stats) = r.unwrap_or_else(|e| panic!("{e}"));
-                eprintln!("{}: {} objects {stats:?}", p.display(), i.objects.len());
+                let (i, s) = r.unwrap_or_else(|e| panic!("{e}"));
+                eprintln!("{}: {} objects {s:?}", p.display(), i.objects.len());
+                let rel = p
+                    .strip_prefix(&root)
+                    .unwrap()
+                    .to_string_lossy()
+                    .replace('\\', "/");
+                let want = SHARED_COUNTS
+                    .iter()
+                    .find(|(f, _)| *f == rel)
+                    .unwrap_or_else(|| panic!("{rel}: add its counts to SHARED_COUNTS"))
+                    .1;
+                let got = [
+                    s.faces,
+                    s.spheres,
+                    s.cylinders,
+                    s.cones,
+                    s.rings,
+                    s.tori,
+                    s.prisms,
+                    s.includes,
+                    s.unknown,
+                ];
+                assert_eq!(got, want, "{rel}");
                 n += 1;
             }
         }
     }
-    assert!(n >= 10);
+    assert_eq!(n, SHARED_COUNTS.len());
 }
 
 // ---------------------------------------------------------------------------------------------
