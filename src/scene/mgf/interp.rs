@@ -1,4 +1,15 @@
 //! The MGF interpreter: contexts, transforms, includes, arrays, and the geometry entities.
+//!
+//! [`Loader::run`] walks a file's entities, handling `xf` (pushes, pops, array replays)
+//! itself; every other entity goes through `Loader::entity`, a short dispatch to one handler
+//! per kind of entity. Handlers get an `At` (file, line, words) for their errors and warnings.
+//! What the parser library accepts but radcast would not read exactly goes through
+//! `Loader::tolerate`: a warning of kind `tolerated` and the documented value, or an error in
+//! strict mode (the table is in the module doc of [`super`]).
+//!
+//! Invariants: the transform stack never drops below the depth a file started at (an
+//! unmatched `xf` end is ignored, never pops an enclosing file's transform); every warning
+//! and error names the file and the line of the entity it is about.
 
 use super::color::Color;
 use super::context::{Component, MgfMaterial, Vertex};
