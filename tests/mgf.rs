@@ -505,6 +505,7 @@ fn errors_name_file_and_line() {
         ("v a =\nv b =\n\nf a b\n", 4, "three vertices"),
         ("xf -t 1 2\n", 1, "-t"),
         ("xf -q\n", 1, "unknown transform"),
+        ("xf\n", 1, "matching"),
         ("cxy 0.9 0.9\n", 1, "impossible"),
         ("rd 1.5\n", 1, "range"),
         ("sides 3\n", 1, "sides"),
@@ -693,12 +694,6 @@ const TOLERATED: &[(&str, usize, &str, fn(&Imported))] = &[
     ("ir_negative.mgf", 4, "using 0", |i| {
         assert_eq!(i.materials[0].ior, 1.5);
     }),
-    ("xf_pop.mgf", 8, "xf end without a matching xf", |i| {
-        assert_eq!(i.objects.len(), 3);
-        assert!(close(centre(i, 0), Vec3::new(11.0, 2.0, 3.0), 1e-5));
-        assert!(close(centre(i, 1), Vec3::new(1.0, 2.0, 3.0), 1e-5));
-        assert!(close(centre(i, 2), Vec3::new(1.0, 2.0, 3.0), 1e-5));
-    }),
     (
         "negative_scale.mgf",
         4,
@@ -711,7 +706,7 @@ const TOLERATED: &[(&str, usize, &str, fn(&Imported))] = &[
     ("ies_malformed.mgf", 2, "ies: -m needs a multiplier", |i| {
         assert_eq!(i.objects.len(), 1);
     }),
-    ("complementary_colour.mgf", 5, "neutral colour", |i| {
+    ("complementary_colour.mgf", 6, "neutral colour", |i| {
         assert!(
             close(i.materials[0].diffuse, Vec3::splat(0.5), 1e-5),
             "{:?}",

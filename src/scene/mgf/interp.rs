@@ -8,7 +8,7 @@
 //! strict mode (the table is in the module doc of [`super`]).
 //!
 //! Invariants: the transform stack never drops below the depth a file started at (an
-//! unmatched `xf` end is ignored, never pops an enclosing file's transform); every warning
+//! unmatched `xf` end is an error, it never pops an enclosing file's transform); every warning
 //! and error names the file and the line of the entity it is about.
 
 use super::color::Color;
@@ -287,16 +287,11 @@ impl Loader {
             }
             if e.keyword() == "xf" {
                 if self.xf.len() <= xf_base {
-                    // The parser library returns "OK" here ("should be error?"); popping a
-                    // transform of an enclosing file would move its geometry, so the end is
-                    // ignored.
-                    self.tolerate(
-                        &at,
-                        "xf end without a matching xf in this file; ignored".into(),
-                    )?;
-                } else {
-                    self.xf.pop();
+                    // As strict as the parser library (MG_ECNTXT, "unmatched context close");
+                    // a transform of an enclosing file is never popped.
+                    return Err(at.bad("xf end without a matching xf in this file"));
                 }
+                self.xf.pop();
                 i += 1;
                 continue;
             }
@@ -425,8 +420,8 @@ impl Loader {
         self.include(at.data, at.line(), name, &spec)
     }
 
-    /// Transform arguments; a negative `-s` (which the parser library multiplies in as it is)
-    /// is tolerated as a point reflection through the origin times `|s|`.
+    /// Transform arguments; a negative `-s` (which the parser library accepts, reversing vertex
+    /// order) is tolerated as a point reflection through the origin times `|s|`.
     fn xf_spec(&mut self, at: &At, args: &[String]) -> Res<XfSpec> {
         let spec = XfSpec::parse(args).map_err(|m| at.bad(m))?;
         if spec.negative_scale {

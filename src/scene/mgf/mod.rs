@@ -92,8 +92,8 @@
 //!
 //! # Tolerance: the reader against the MGF parser library
 //!
-//! Real exports contain lines the parser library (mgflib: `parser.c`, `context.c`, `xf.c`)
-//! accepts. Every check of this reader was compared with it. Where radcast would be stricter,
+//! Real exports contain lines the parser library (mgflib 2.0: `parser.c`, `context.c`,
+//! `xf.c`, `object.c`) accepts. Every check of this reader was compared with it. Where radcast would be stricter,
 //! the entity is accepted with a warning (kind `tolerated`, or `unknown`) and the value below;
 //! where it is as strict, the error stays. With [`MgfOptions::strict`] (`--strict`, or
 //! `strict = true` in a TOML `[[import]]`) every tolerated case is an error again.
@@ -103,11 +103,11 @@
 //! | Unknown entity: any first word that is not an MGF keyword, e.g. a stray Radiance file name `/usr/.../table.rad`, or a point line that lost its `p` (`0 0 0`) | `mg_defuhand`: ignored, first one reported, all counted in `mg_nunknown` | **warn**: ignored; the first reported with file, line and keyword, all counted ([`MgfStats::unknown`], `info`). A vertex whose `p` line was lost keeps its default point (0, 0, 0) |
 //! | `cxy x y` with y = 0 (x >= 0, x + y <= 1) | accepted (x, y >= 0, x + y <= 1) | **warn**: the neutral colour x = y = 1/3 (a y = 0 chromaticity has no luminance to scale by) |
 //! | `cxy` with x < 0, y < 0 or x + y > 1 | error | error |
-//! | A material component set while the colour has no physical chromaticity (a `cspec`/`cmix` with negative values) | converted without a check | **warn**: the neutral colour |
+//! | A material component set while the colour has no physical chromaticity (a `cspec` or `cmix` with negative values and a positive sum) | converted without a check | **warn**: the neutral colour |
 //! | `ir n k` with k < 0 | accepted (only n <= 0 is an error) | **warn**: k = 0 (k does not change radcast's material) |
 //! | `ir` with n <= 0 | error | error |
-//! | `xf` end with no open transform in the file | returns OK ("should be error?") | **warn**: ignored (an enclosing file's transform is never popped) |
-//! | `xf -s s` with s < 0 | multiplied in as it is | **warn**: a reflection through the origin times abs(s) (faces keep mirrored normals) |
+//! | `xf` end with no open transform in the file | error (`MG_ECNTXT`) | error (an enclosing file's transform is never popped) |
+//! | `xf -s s` with s < 0 | accepted: the scale's sign reverses vertex order | **warn**: the same, a reflection through the origin times abs(s), face vertex order reversed |
 //! | `xf -s 0`, an unknown `xf` option, missing option values | error | error |
 //! | `ies` with malformed arguments | discarded unread | **warn** (the luminaire is skipped in any case) |
 //! | `rd`, `td`, `rs`, `ts` outside 0..=1; `ed` < 0; roughness < 0 | error | error |
@@ -116,7 +116,8 @@
 //! | `f` with fewer than 3 vertices | left to the program (translators: error) | error |
 //! | `cone` radii of opposite signs; `ring` with rmin < 0 or rmax < rmin; `ring`/`torus` without a normal; impossible `torus` radii | error | error |
 //! | Degenerate primitives: zero radius, zero length, two zero cone radii, `ring` with rmin = rmax, zero `prism` length | error (`MG_EILL`) for cones, rings, prisms | **warn**: skipped (kind `degenerate`), as before |
-//! | `o` end without an open object; unbalanced `xf`/`o` at the end of a file | error for `o` | **warn** (kind `unbalanced`) |
+//! | `o` end without an open object | error (`MG_ECNTXT`) | **warn** (kind `unbalanced`), as before |
+//! | `xf` or `o` left open at the end of a file | closed by the caller | **warn** (kind `unbalanced`) |
 //! | Non-finite numbers (`1e999`) | `atof` gives inf | error: no geometry or colour can be made of them |
 //! | Lines of 4096 characters or more, more than 1023 words (`MG_MAXLINE`, `MG_MAXARGC` of version 2.0) | error | accepted |
 //!
