@@ -103,6 +103,9 @@
 //! | Unknown entity: any first word that is not an MGF keyword, e.g. a stray Radiance file name `/usr/.../table.rad`, or a point line that lost its `p` (`0 0 0`) | `mg_defuhand`: ignored, first one reported, all counted in `mg_nunknown` | **warn**: ignored; the first reported with file, line and keyword, all counted ([`MgfStats::unknown`], `info`). A vertex whose `p` line was lost keeps its default point (0, 0, 0) |
 //! | `cxy x y` with y = 0 (x >= 0, x + y <= 1) | accepted (x, y >= 0, x + y <= 1) | **warn**: the neutral colour x = y = 1/3 (a y = 0 chromaticity has no luminance to scale by) |
 //! | `cxy` with x < 0, y < 0 or x + y > 1 | error | error |
+//! | `cspec` with fewer than two values, an empty range or one outside the visible | error (`c_sset` returns 0) | error |
+//! | `cmix` with one weight and colour; names that are not `isname` words | error | accepted (radcast is more lenient) |
+//! | `cmix` weights summing to <= 0; `cct` <= 0 K | error | error |
 //! | A material component set while the colour has no physical chromaticity (a `cspec` or `cmix` with negative values and a positive sum) | converted without a check | **warn**: the neutral colour |
 //! | `ir n k` with k < 0 | accepted (only n <= 0 is an error) | **warn**: k = 0 (k does not change radcast's material) |
 //! | `ir` with n <= 0 | error | error |
@@ -294,7 +297,7 @@ const EYE_HEIGHT: f64 = 1.6;
 ///   directions of the two horizontal axes and straight up all meet a surface. The up axis is
 ///   the axis along which the bounds are thinnest (MGF has no convention; a floor plan is wider
 ///   than it is tall). The viewpoint is the centre of the bounds across the up axis, at eye
-///   height: [`EYE_HEIGHT`] above the bottom of the bounds, at most half their height. It looks
+///   height: 1.6 m (MGF units are metres) above the bottom of the bounds, at most half their height. It looks
 ///   along the longest horizontal axis (towards +), with a 60 degree vertical field of view.
 /// - Anything else is seen from outside: looking along +z at the centre of the bounds from the
 ///   -z side, a little above the centre, with +y up, a 45 degree vertical field of view, far
