@@ -53,8 +53,8 @@ fn final_render(c: &mut Criterion) {
 /// machine), the camera swinging 9 degrees either way, 5% of the pixels sampled: what `stream` and `view`
 /// spend per frame besides writing it out.
 fn render_cache_frame(c: &mut Criterion) {
-    use radcast::display::cache::RenderCache;
     use radcast::render::full::Shader;
+    use radcast::display::cache::RenderCache;
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-glass.toml");
     let scene = Scene::load(&path).expect("bundled scene loads");
     let mut solver = Solver::new(&scene, Quality::Default.params(&scene)).expect("objects");

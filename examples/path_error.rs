@@ -11,11 +11,11 @@
 //! per frame (relMSE, fresh fraction) as CSV on stdout, and the mean and p95 relMSE of the
 //! moving frames and of the still ones after it on stderr.
 use radcast::accel::Accel;
-use radcast::display::cache::RenderCache;
 use radcast::imaging::{compare, Image};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{self, FullParams, Shader};
 use radcast::render::CameraRig;
+use radcast::display::cache::RenderCache;
 use radcast::scene::Scene;
 use std::path::Path;
 

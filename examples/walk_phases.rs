@@ -13,11 +13,11 @@
 //! alternating, and take the unchanged phases as the yardstick.
 use anyhow::{bail, Context, Result};
 use radcast::accel::Accel;
-use radcast::display::cache::RenderCache;
 use radcast::frontend::stream::{camera_at, read_path};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{FullParams, Shader};
 use radcast::render::CameraRig;
+use radcast::display::cache::RenderCache;
 use radcast::scene::Scene;
 use std::path::PathBuf;
 

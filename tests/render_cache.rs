@@ -1,11 +1,11 @@
 //! The render cache (issue 6, in progress): reprojection, culling, filling, convergence.
 
 use radcast::accel::Accel;
-use radcast::display::cache::{RenderCache, Stage};
 use radcast::imaging::{compare, Image};
 use radcast::radiosity::{Quality, Solver};
 use radcast::render::full::{self, FullParams, Shader};
 use radcast::render::CameraRig;
+use radcast::display::cache::{RenderCache, Stage};
 use radcast::scene::Scene;
 use std::path::Path;
 

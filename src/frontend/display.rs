@@ -21,10 +21,10 @@
 //! solver only through the snapshots.
 
 use crate::accel::Accel;
-use crate::display::cache::{FrameStats, RenderCache, Stage};
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
 use crate::render::full::{FullParams, Shader};
 use crate::render::CameraRig;
+use crate::display::cache::{FrameStats, RenderCache, Stage};
 use crate::scene::Scene;
 use crate::Rgb;
 use anyhow::{Context, Result};

@@ -7,10 +7,10 @@
 
 use super::display::{self, DisplayOptions};
 use super::stream::Key as PathKey;
-use crate::display::cache::Stage;
 use crate::imaging::{encode_srgb8, write_image, Image};
 use crate::radiosity::SolverParams;
 use crate::render::CameraRig;
+use crate::display::cache::Stage;
 use crate::scene::{Camera, Scene};
 use anyhow::{anyhow, Context, Result};
 use glam::Vec3;
