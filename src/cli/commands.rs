@@ -14,6 +14,7 @@ use radcast::render::lighttrace::LightTraceParams;
 use radcast::render::reference::ReferenceParams;
 use radcast::render::{CameraRig, Renderer};
 use radcast::scene::camera_path::CameraPath;
+use radcast::scene::mgf::MgfOptions;
 use radcast::scene::Scene;
 use serde_json::json;
 use std::collections::BTreeMap;
@@ -32,14 +33,18 @@ pub fn run(cli: Cli) -> Result<()> {
         .thread_name(|i| format!("pool-{i}"))
         .build_global()
         .context("setting up the thread pool")?;
+    let ld = Loader {
+        mgf: MgfOptions { strict: cli.strict },
+        quiet: cli.quiet,
+    };
     match cli.command {
-        Command::Info { scene, json } => info(&scene, json),
-        Command::Reference(args) => reference_cmd(&args),
+        Command::Info { scene, json } => info(&ld, &scene, json),
+        Command::Reference(args) => reference_cmd(&ld, &args),
         Command::Solve {
             scene,
             solver,
             stats,
-        } => solve_cmd(&scene, &solver, stats.as_deref()),
+        } => solve_cmd(&ld, &scene, &solver, stats.as_deref()),
         Command::Render {
             scene,
             output,
@@ -51,6 +56,7 @@ pub fn run(cli: Cli) -> Result<()> {
             exposure,
             stats,
         } => render_cmd(
+            &ld,
             &scene,
             &output,
             flat,
@@ -70,6 +76,7 @@ pub fn run(cli: Cli) -> Result<()> {
             no_path_tracer,
             images,
         } => bench_error_cmd(
+            &ld,
             &scene,
             &reference,
             csv.as_deref(),
@@ -92,7 +99,7 @@ pub fn run(cli: Cli) -> Result<()> {
         } => {
             positive("--fps", fps)?;
             at_least_one("--frames", frames)?;
-            let sc = load(&scene)?;
+            let sc = ld.load(&scene)?;
             let opts = display_options(&sc, &display, deterministic, false)?;
             let params = solver_params(&sc, &solver)?;
             let path = camera_path.as_deref().map(CameraPath::read).transpose()?;
@@ -121,7 +128,7 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(f) = frames {
                 at_least_one("--frames", f)?;
             }
-            let sc = load(&scene)?;
+            let sc = ld.load(&scene)?;
             let opts = display_options(&sc, &display, false, true)?;
             let params = solver_params(&sc, &solver)?;
             view_cmd(&sc, params, opts, &out, record, frames, display.stats)
@@ -213,12 +220,28 @@ fn view_cmd(
     bail!("this radcast was built without its window: build it with `cargo build --release --features window`, or use `radcast stream` for frames without one")
 }
 
-fn load(path: &Path) -> Result<Scene> {
-    let scene = Scene::load(path)?;
-    for w in &scene.warnings {
-        eprintln!("radcast: warning: {w}");
+/// How scenes are loaded and their warnings shown: `--strict` and `--quiet`.
+struct Loader {
+    mgf: MgfOptions,
+    quiet: bool,
+}
+
+impl Loader {
+    /// Prints a loader's warnings, unless `--quiet`.
+    fn warn(&self, warnings: &[String]) {
+        if !self.quiet {
+            for w in warnings {
+                eprintln!("radcast: warning: {w}");
+            }
+        }
     }
-    Ok(scene)
+
+    /// Loads a scene file and shows its warnings.
+    fn load(&self, path: &Path) -> Result<Scene> {
+        let scene = Scene::load_with(path, &self.mgf)?;
+        self.warn(&scene.warnings);
+        Ok(scene)
+    }
 }
 
 fn image_size(scene: &Scene, width: Option<u32>, height: Option<u32>) -> Result<(u32, u32)> {
@@ -237,18 +260,16 @@ fn display_exposure(scene: &Scene, exposure: Option<f32>) -> Result<f32> {
     Ok(exposure)
 }
 
-fn info(path: &Path, as_json: bool) -> Result<()> {
+fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
     let t0 = Instant::now();
     // An MGF file also reports the counts of the entities it holds.
-    let (scene, mgf_stats) = if Scene::is_mgf(path) {
-        let (scene, stats) = radcast::scene::mgf::load_scene_with_stats(path)?;
+    let (scene, mgf_report) = if Scene::is_mgf(path) {
+        let (scene, report) = radcast::scene::mgf::load_scene_with(path, &ld.mgf)?;
         let scene = scene.checked(path)?;
-        for w in &scene.warnings {
-            eprintln!("radcast: warning: {w}");
-        }
-        (scene, Some(stats))
+        ld.warn(&scene.warnings);
+        (scene, Some(report))
     } else {
-        (load(path)?, None)
+        (ld.load(path)?, None)
     };
     let load_s = t0.elapsed().as_secs_f64();
     let mut by_shape: BTreeMap<&str, usize> = BTreeMap::new();
@@ -277,7 +298,9 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
             "bounds": { "min": b.min.to_array(), "max": b.max.to_array() },
             "warnings": scene.warnings.len(),
             "load_seconds": load_s,
-            "mgf_entities": mgf_stats,
+            "mgf_entities": mgf_report.as_ref().map(|r| r.stats),
+            "mgf_warnings": mgf_report.as_ref().map(|r| &r.warnings),
+            "camera_toml": radcast::scene::toml::camera_block(&scene.camera),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -327,7 +350,7 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
         scene.camera.width,
         scene.camera.height
     );
-    if let Some(m) = mgf_stats {
+    if let Some(m) = mgf_report.as_ref().map(|r| r.stats) {
         println!(
             "mgf        f {} fh {} sph {} cyl {} cone {} ring {} torus {} prism {} i {} ies {} \
              unknown {} skipped {}",
@@ -345,13 +368,27 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
             m.skipped
         );
     }
-    println!("warnings   {}", scene.warnings.len());
+    match &mgf_report {
+        Some(r) if r.warnings.total() > 0 => {
+            println!(
+                "warnings   {} ({})",
+                r.warnings.total(),
+                r.warnings.counts()
+            )
+        }
+        Some(_) => println!("warnings   0"),
+        None => println!("warnings   {}", scene.warnings.len()),
+    }
+    if mgf_report.is_some() {
+        // The camera radcast chose for the MGF file, to paste into a TOML scene.
+        print!("{}", radcast::scene::toml::camera_block(&scene.camera));
+    }
     println!("loaded in  {load_s:.3} s");
     Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]
-fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
+fn reference_cmd(ld: &Loader, a: &ReferenceArgs) -> Result<()> {
     if a.spp == 0 {
         bail!("--spp must be at least 1");
     }
@@ -359,7 +396,7 @@ fn reference_cmd(a: &ReferenceArgs) -> Result<()> {
         bail!("--photons must be at least 1");
     }
     check_output_path(&a.output)?;
-    let scene = load(&a.scene)?;
+    let scene = ld.load(&a.scene)?;
     let (w, h) = image_size(&scene, a.width, a.height)?;
     let exposure = display_exposure(&scene, a.exposure)?;
     let t0 = Instant::now();
@@ -672,8 +709,8 @@ fn solve_json(
     v
 }
 
-fn solve_cmd(path: &Path, args: &SolverArgs, stats_path: Option<&Path>) -> Result<()> {
-    let scene = load(path)?;
+fn solve_cmd(ld: &Loader, path: &Path, args: &SolverArgs, stats_path: Option<&Path>) -> Result<()> {
+    let scene = ld.load(path)?;
     let params = solver_params(&scene, args)?;
     let solver = run_solver(&scene, params)?;
     let st = solver.stats();
@@ -686,6 +723,7 @@ fn solve_cmd(path: &Path, args: &SolverArgs, stats_path: Option<&Path>) -> Resul
 
 #[allow(clippy::too_many_arguments)]
 fn render_cmd(
+    ld: &Loader,
     path: &Path,
     output: &Path,
     flat_only: bool,
@@ -699,7 +737,7 @@ fn render_cmd(
         bail!("--strata must be between 1 and 16 (got {strata})");
     }
     check_output_path(output)?;
-    let scene = load(path)?;
+    let scene = ld.load(path)?;
     let (w, h) = image_size(&scene, size.0, size.1)?;
     let exposure = display_exposure(&scene, exposure)?;
     let params = solver_params(&scene, args)?;
@@ -752,6 +790,7 @@ struct ErrorRow {
 
 #[allow(clippy::too_many_arguments)]
 fn bench_error_cmd(
+    ld: &Loader,
     path: &Path,
     reference: &Path,
     csv: Option<&Path>,
@@ -767,7 +806,7 @@ fn bench_error_cmd(
     if let Some(p) = plot_path {
         check_output_path(p)?;
     }
-    let scene = load(path)?;
+    let scene = ld.load(path)?;
     let refimg = read_image(reference)?;
     let size = (refimg.width, refimg.height);
     if let Some(dir) = images {
