@@ -1,5 +1,5 @@
 //! The HRC solver: refinement, gathering, particles and their placement, push-pull,
-//! multigridding, statistics.
+//! multigridding; its settings are in `params`, its statistics in `stats`.
 //!
 //! One [`Solver`] owns a hierarchy, its links and the radiometric state of every node
 //! (radiosity and irradiance per side). An iteration refines the links against the current
@@ -31,237 +31,25 @@
 //! [`crate::background::yield_point`], which yields the core now and then when the solver
 //! runs behind an interactive display, and does nothing otherwise.
 
+mod params;
+mod stats;
+
+pub use params::{Quality, SolverParams};
+pub use stats::{Energy, LinkCounts, PhaseTimes, SolveStats};
+
 use super::hierarchy::{cluster_sides, Hierarchy, Kind, NodeId, Split};
-use super::links::{collect_blockers, Link, LinkKind};
-use super::particles::{concentrated, EmitCtx, ParticleStats, Particles, Placed, UNPLACED};
+use super::links::{collect_blockers, Link};
+use super::particles::{concentrated, EmitCtx, Particles, Placed, UNPLACED};
 use super::shaft::Shaft;
 use super::snapshot::Snapshot;
-use super::transfer::{self, area_factor, end_policy, LinkVisibility, Quadrature};
+use super::transfer::{self, area_factor, end_policy, LinkVisibility};
 use crate::sampling::Rng;
 use crate::scene::{ObjectId, Scene};
 use crate::{luminance, Rgb};
 use glam::Vec3;
 use rayon::prelude::*;
-use serde::Serialize;
 use std::f32::consts::PI;
 use std::time::Instant;
-
-/// The solver's settings. `eps` is relative: the absolute BFA threshold is
-/// `eps * total emitted power`, so presets mean the same on any scene scale.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct SolverParams {
-    /// BFA threshold as a fraction of the total emitted power.
-    pub eps: f32,
-    /// Minimum element area (m^2, absolute).
-    pub min_area: f32,
-    /// Quadrature of the accurate form factor.
-    #[serde(skip)]
-    pub quadrature: Quadrature,
-    /// Visibility rays for a partially visible link.
-    pub visibility_rays: u32,
-    /// Convergence: stop when the largest change of a leaf radiosity in an iteration is below
-    /// this fraction of the largest leaf radiosity.
-    pub tolerance: f32,
-    /// Iteration cap.
-    pub max_iterations: u32,
-    /// Multigridding: solve first at `eps * 4^levels`, dividing by 4 per level.
-    pub multigrid_levels: u32,
-    /// Threshold of the criteria beyond BFA, as a fraction of the BFA threshold: a link is
-    /// split where a linear push would misplace more light than this, or where a cluster end
-    /// of a partly blocked link carries more. Stricter than BFA because misplaced light adds
-    /// up over the many links of a receiver's ancestors, all just under the threshold, near
-    /// the same edges.
-    pub misfit: f32,
-    /// Power per particle (`phi_ct`) as a fraction of the total emitted power.
-    pub phi_ct: f32,
-    /// Particles a link accumulates over iterations, in units of its current `n_RS`.
-    pub particle_passes: u32,
-    /// Placement also pushes particles down where they land unevenly on an element's
-    /// children beyond noise, not only where the spread-factor rule (eq. 1) finds them
-    /// concentrated.
-    pub uneven_split: bool,
-    /// Extra smoothing passes of the snapshots' display grids.
-    pub smoothing: u32,
-    /// Seed of the visibility rays and particles.
-    pub seed: u64,
-}
-
-/// Named settings.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Quality {
-    /// Fast preview.
-    Draft,
-    /// The balance the benchmarks target.
-    Default,
-    /// Slow and fine.
-    High,
-}
-
-impl Quality {
-    /// The settings of a preset for a scene (the minimum area scales with the scene's
-    /// total surface area).
-    pub fn params(self, scene: &Scene) -> SolverParams {
-        let rung = match self {
-            Quality::Draft => 1,
-            Quality::Default => 3,
-            Quality::High => 5,
-        };
-        ladder_params(scene, LADDER[rung])
-    }
-
-    /// The quality ladder of `bench-error`, coarse to fine: the three presets (rungs 1, 3
-    /// and 5) and the settings between and below them, named.
-    pub fn ladder(scene: &Scene) -> Vec<(String, SolverParams)> {
-        LADDER
-            .iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let name = match i {
-                    1 => "draft".to_string(),
-                    3 => "default".to_string(),
-                    5 => "high".to_string(),
-                    _ => format!("rung {i}"),
-                };
-                (name, ladder_params(scene, *r))
-            })
-            .collect()
-    }
-}
-
-/// One rung of the quality ladder: eps, minimum area as a fraction of the scene's surface
-/// area, quadrature points per axis, visibility rays, phi_ct.
-type Rung = (f32, f64, usize, u32, f32);
-
-/// The ladder, coarse to fine; rungs 1, 3 and 5 are the presets.
-const LADDER: [Rung; 6] = [
-    (8e-3, 8e-3, 2, 4, 4e-5),
-    (2e-3, 2e-3, 2, 4, 1e-5),
-    (1e-3, 1e-3, 3, 8, 5e-6),
-    (4e-4, 4e-4, 3, 8, 2e-6),
-    (2e-4, 2e-4, 4, 16, 1e-6),
-    (1e-4, 1e-4, 4, 16, 5e-7),
-];
-
-fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> SolverParams {
-    let total: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
-    SolverParams {
-        eps,
-        min_area: (total * area_frac) as f32,
-        quadrature: Quadrature {
-            element: k,
-            cluster: 2,
-        },
-        visibility_rays: rays,
-        tolerance: 1e-3,
-        max_iterations: 100,
-        multigrid_levels: 2,
-        misfit: MISFIT_FACTOR,
-        phi_ct,
-        particle_passes: PARTICLE_PASSES,
-        uneven_split: true,
-        smoothing: 0,
-        seed: 1,
-    }
-}
-
-/// Link counts by kind.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct LinkCounts {
-    /// All links.
-    pub total: usize,
-    /// Both ends clusters.
-    pub cluster_cluster: usize,
-    /// One end a cluster.
-    pub cluster_surface: usize,
-    /// Both ends surfaces.
-    pub surface_surface: usize,
-    /// Links with an empty blocker list.
-    pub fully_visible: usize,
-    /// Links with a blocker list (visibility estimated by rays).
-    pub partially_visible: usize,
-    /// Mean blocker list length over the partially visible links.
-    pub mean_blockers: f64,
-}
-
-/// Seconds spent per phase, summed over iterations.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct PhaseTimes {
-    /// Building the clusters.
-    pub build: f64,
-    /// Oracle, subdivision, new links and their blocker lists.
-    pub refine: f64,
-    /// Accurate form factors and visibility of new links.
-    pub form_factors: f64,
-    /// Gathering.
-    pub gather: f64,
-    /// Particles: emission, propagation, placement.
-    pub particles: f64,
-    /// Push-pull.
-    pub push_pull: f64,
-    /// Everything.
-    pub total: f64,
-}
-
-/// Power bookkeeping over the leaves (luminance of RGB watts).
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct Energy {
-    /// Emitted power, sum of `E A` over sides.
-    pub emitted: f64,
-    /// Absorbed power, sum of `(1 - rho) I A`.
-    pub absorbed: f64,
-    /// Power leaving surfaces, sum of `B A`.
-    pub leaving: f64,
-    /// Power arriving at surfaces, sum of `I A`.
-    pub arriving: f64,
-    /// `leaving - arriving`: what the links send nowhere (light escaping an open scene; in a
-    /// closed scene, form factors that do not sum to one).
-    pub escaped: f64,
-    /// `|emitted - absorbed - escaped| / emitted`: zero at convergence.
-    pub balance_error: f64,
-}
-
-/// Everything the solver reports.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct SolveStats {
-    /// Objects in the scene.
-    pub objects: usize,
-    /// Cluster nodes.
-    pub clusters: usize,
-    /// Element nodes (objects' top elements included).
-    pub elements: usize,
-    /// Leaf elements.
-    pub leaves: usize,
-    /// Deepest node.
-    pub max_depth: u32,
-    /// Links.
-    pub links: LinkCounts,
-    /// Visibility rays cast.
-    pub visibility_rays: u64,
-    /// Rays not cast because the link was fully visible (the rays a partially visible link
-    /// of the same settings would have used).
-    pub visibility_rays_saved: u64,
-    /// Iterations run.
-    pub iterations: u32,
-    /// Whether the tolerance was reached before the cap.
-    pub converged: bool,
-    /// The last iteration's relative change.
-    pub last_change: f32,
-    /// Time per phase.
-    pub time: PhaseTimes,
-    /// Power bookkeeping.
-    pub energy: Energy,
-    /// Approximate memory of nodes, links and blocker lists, bytes.
-    pub memory_bytes: usize,
-    /// Absolute BFA threshold used last (W).
-    pub eps_abs: f32,
-    /// Leaf sides whose coverage (row sum of the transport) exceeded 1 and was scaled back.
-    pub coverage_clamped: usize,
-    /// Largest leaf coverage before scaling (1 for a closed scene with exact form factors).
-    pub max_coverage: f32,
-    /// Particles along links to non-diffuse receivers (`None`: the scene has none).
-    pub particles: Option<ParticleStats>,
-}
 
 /// Irradiance over an element as a linear function of its normalised (u, v) (each in
 /// `[-1/2, 1/2]`): mean and slopes, per side. Pushing it down hands every child the part of
@@ -394,12 +182,6 @@ fn source_of(h: &Hierarchy, b: &[[Rgb; 2]], b1: &[[Rgb; 3]], l: &Link) -> [Rgb; 
 fn dot3(v: &[Rgb; 3], d: Vec3) -> Rgb {
     v[0] * d.x + v[1] * d.y + v[2] * d.z
 }
-
-/// The presets' misfit threshold (see [`SolverParams::misfit`]).
-const MISFIT_FACTOR: f32 = 0.01;
-
-/// The presets' particle passes (see [`SolverParams::particle_passes`]).
-const PARTICLE_PASSES: u32 = 4;
 
 /// The spread-factor rule's threshold (eq. 1).
 const ZETA: f32 = 0.5;
@@ -1491,122 +1273,6 @@ impl<'a> Solver<'a> {
             .get(id.index())
             .copied()
             .unwrap_or([Rgb::ZERO; 2])
-    }
-
-    /// Power the links bring to non-diffuse surfaces (luminance W): the leaves' irradiance
-    /// without the particles' part, times their area, both sides.
-    fn nd_link_power(&self, parts: &Particles) -> f64 {
-        let mut sum = 0.0f64;
-        for (i, node) in self.h.nodes().iter().enumerate() {
-            let Kind::Element { object, .. } = node.kind else {
-                continue;
-            };
-            if !node.is_leaf() || !parts.nd[object.0 as usize] {
-                continue;
-            }
-            for s in 0..2 {
-                let link = self.leaf_irr[i][s] - self.part_leaf[i][s];
-                sum += luminance(link) as f64 * node.area as f64;
-            }
-        }
-        sum
-    }
-
-    /// Power bookkeeping over the leaves.
-    pub fn energy(&self) -> Energy {
-        let mut e = Energy::default();
-        for (i, node) in self.h.nodes().iter().enumerate() {
-            let Kind::Element { object, .. } = node.kind else {
-                continue;
-            };
-            if !node.is_leaf() {
-                continue;
-            }
-            let (em, rho) = (
-                self.emission[object.0 as usize],
-                self.rho[object.0 as usize],
-            );
-            let a = node.area as f64;
-            for ((irr, em), b) in self.leaf_irr[i].iter().zip(&em).zip(&self.b[i]) {
-                e.emitted += luminance(*em) as f64 * a;
-                e.absorbed += luminance((Rgb::ONE - rho) * *irr) as f64 * a;
-                e.leaving += luminance(*b) as f64 * a;
-                e.arriving += luminance(*irr) as f64 * a;
-            }
-        }
-        if let Some(p) = &self.particles {
-            // Light that non-diffuse surfaces send on is not absorbed there: it leaves as
-            // particles, lands (already in `arriving`) or escapes.
-            let scattered = p.stats.power_stored + p.stats.power_escaped;
-            e.absorbed -= scattered;
-            e.leaving += scattered;
-        }
-        e.escaped = e.leaving - e.arriving;
-        e.balance_error = if e.emitted > 0.0 {
-            (e.emitted - e.absorbed - e.escaped).abs() / e.emitted
-        } else {
-            0.0
-        };
-        e
-    }
-
-    fn finish_stats(&mut self) {
-        let mut s = std::mem::take(&mut self.stats);
-        s.clusters = self.h.nodes().iter().filter(|n| n.is_cluster()).count();
-        s.elements = self.h.len() - s.clusters;
-        s.leaves = self
-            .h
-            .nodes()
-            .iter()
-            .filter(|n| !n.is_cluster() && n.is_leaf())
-            .count();
-        s.max_depth = self
-            .h
-            .nodes()
-            .iter()
-            .map(|n| n.depth as u32)
-            .max()
-            .unwrap_or(0);
-        let mut lc = LinkCounts::default();
-        let mut blockers = 0usize;
-        for l in &self.links {
-            lc.total += 1;
-            match l.kind(&self.h) {
-                LinkKind::ClusterCluster => lc.cluster_cluster += 1,
-                LinkKind::ClusterSurface => lc.cluster_surface += 1,
-                LinkKind::SurfaceSurface => lc.surface_surface += 1,
-            }
-            if l.blockers.is_empty() {
-                lc.fully_visible += 1;
-            } else {
-                lc.partially_visible += 1;
-                blockers += l.blockers.len();
-            }
-        }
-        lc.mean_blockers = if lc.partially_visible > 0 {
-            blockers as f64 / lc.partially_visible as f64
-        } else {
-            0.0
-        };
-        s.links = lc;
-        s.energy = self.energy();
-        s.particles = self.particles.as_ref().map(|p| {
-            let mut ps = p.stats;
-            ps.power_arriving_links = self.nd_link_power(p);
-            ps.time = s.time.particles;
-            ps
-        });
-        s.memory_bytes = self.h.len()
-            * (std::mem::size_of::<super::hierarchy::Node>()
-                + 2 * std::mem::size_of::<[Rgb; 2]>()
-                + 2 * std::mem::size_of::<Linear>()
-                + 2 * std::mem::size_of::<Directional>()
-                + 2 * std::mem::size_of::<[Rgb; 3]>()
-                + std::mem::size_of::<Vec3>())
-            + self.links.len() * std::mem::size_of::<Link>()
-            + blockers * std::mem::size_of::<NodeId>()
-            + self.particles.as_ref().map_or(0, |p| p.memory_bytes());
-        self.stats = s;
     }
 
     /// An immutable copy of the current solution for display threads; bumps the epoch.

@@ -1,0 +1,136 @@
+//! The solver's settings: [`SolverParams`], the named [`Quality`] presets and the ladder of
+//! settings between them that `bench-error` walks.
+//!
+//! Invariants: a preset is a rung of the ladder (draft, default and high are rungs 1, 3 and
+//! 5), so the presets and the ladder cannot drift apart; every threshold is relative (to the
+//! total emitted power, or the minimum area to the scene's surface area), so a preset means
+//! the same on any scene scale.
+
+use crate::radiosity::transfer::Quadrature;
+use crate::scene::Scene;
+use serde::Serialize;
+
+/// The solver's settings. `eps` is relative: the absolute BFA threshold is
+/// `eps * total emitted power`, so presets mean the same on any scene scale.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct SolverParams {
+    /// BFA threshold as a fraction of the total emitted power.
+    pub eps: f32,
+    /// Minimum element area (m^2, absolute).
+    pub min_area: f32,
+    /// Quadrature of the accurate form factor.
+    #[serde(skip)]
+    pub quadrature: Quadrature,
+    /// Visibility rays for a partially visible link.
+    pub visibility_rays: u32,
+    /// Convergence: stop when the largest change of a leaf radiosity in an iteration is below
+    /// this fraction of the largest leaf radiosity.
+    pub tolerance: f32,
+    /// Iteration cap.
+    pub max_iterations: u32,
+    /// Multigridding: solve first at `eps * 4^levels`, dividing by 4 per level.
+    pub multigrid_levels: u32,
+    /// Threshold of the criteria beyond BFA, as a fraction of the BFA threshold: a link is
+    /// split where a linear push would misplace more light than this, or where a cluster end
+    /// of a partly blocked link carries more. Stricter than BFA because misplaced light adds
+    /// up over the many links of a receiver's ancestors, all just under the threshold, near
+    /// the same edges.
+    pub misfit: f32,
+    /// Power per particle (`phi_ct`) as a fraction of the total emitted power.
+    pub phi_ct: f32,
+    /// Particles a link accumulates over iterations, in units of its current `n_RS`.
+    pub particle_passes: u32,
+    /// Placement also pushes particles down where they land unevenly on an element's
+    /// children beyond noise, not only where the spread-factor rule (eq. 1) finds them
+    /// concentrated.
+    pub uneven_split: bool,
+    /// Extra smoothing passes of the snapshots' display grids.
+    pub smoothing: u32,
+    /// Seed of the visibility rays and particles.
+    pub seed: u64,
+}
+
+/// Named settings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Quality {
+    /// Fast preview.
+    Draft,
+    /// The balance the benchmarks target.
+    Default,
+    /// Slow and fine.
+    High,
+}
+
+impl Quality {
+    /// The settings of a preset for a scene (the minimum area scales with the scene's
+    /// total surface area).
+    pub fn params(self, scene: &Scene) -> SolverParams {
+        let rung = match self {
+            Quality::Draft => 1,
+            Quality::Default => 3,
+            Quality::High => 5,
+        };
+        ladder_params(scene, LADDER[rung])
+    }
+
+    /// The quality ladder of `bench-error`, coarse to fine: the three presets (rungs 1, 3
+    /// and 5) and the settings between and below them, named.
+    pub fn ladder(scene: &Scene) -> Vec<(String, SolverParams)> {
+        LADDER
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let name = match i {
+                    1 => "draft".to_string(),
+                    3 => "default".to_string(),
+                    5 => "high".to_string(),
+                    _ => format!("rung {i}"),
+                };
+                (name, ladder_params(scene, *r))
+            })
+            .collect()
+    }
+}
+
+/// One rung of the quality ladder: eps, minimum area as a fraction of the scene's surface
+/// area, quadrature points per axis, visibility rays, phi_ct.
+type Rung = (f32, f64, usize, u32, f32);
+
+/// The ladder, coarse to fine; rungs 1, 3 and 5 are the presets.
+const LADDER: [Rung; 6] = [
+    (8e-3, 8e-3, 2, 4, 4e-5),
+    (2e-3, 2e-3, 2, 4, 1e-5),
+    (1e-3, 1e-3, 3, 8, 5e-6),
+    (4e-4, 4e-4, 3, 8, 2e-6),
+    (2e-4, 2e-4, 4, 16, 1e-6),
+    (1e-4, 1e-4, 4, 16, 5e-7),
+];
+
+fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> SolverParams {
+    let total: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
+    SolverParams {
+        eps,
+        min_area: (total * area_frac) as f32,
+        quadrature: Quadrature {
+            element: k,
+            cluster: 2,
+        },
+        visibility_rays: rays,
+        tolerance: 1e-3,
+        max_iterations: 100,
+        multigrid_levels: 2,
+        misfit: MISFIT_FACTOR,
+        phi_ct,
+        particle_passes: PARTICLE_PASSES,
+        uneven_split: true,
+        smoothing: 0,
+        seed: 1,
+    }
+}
+
+/// The presets' misfit threshold (see [`SolverParams::misfit`]).
+const MISFIT_FACTOR: f32 = 0.01;
+
+/// The presets' particle passes (see [`SolverParams::particle_passes`]).
+const PARTICLE_PASSES: u32 = 4;
