@@ -6,7 +6,8 @@
 //! solve, so the statistics are final exactly when `step` returns true. The energy balance
 //! counts the power non-diffuse surfaces send on as particles as leaving, not absorbed.
 
-use super::{Directional, Linear, Solver};
+use super::irradiance::{Directional, Linear};
+use super::Solver;
 use crate::radiosity::hierarchy::{Kind, NodeId};
 use crate::radiosity::links::{Link, LinkKind};
 use crate::radiosity::particles::{ParticleStats, Particles};
