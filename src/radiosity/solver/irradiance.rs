@@ -97,3 +97,64 @@ impl Directional {
 pub(super) fn dot3(v: &[Rgb; 3], d: Vec3) -> Rgb {
     v[0] * d.x + v[1] * d.y + v[2] * d.z
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::radiosity::hierarchy::Hierarchy;
+    use glam::Vec2;
+
+    /// The linear function `l` over `rect`, side `s`, evaluated at `uv`.
+    fn eval(l: &Linear, s: usize, rect: [f32; 4], uv: Vec2) -> Rgb {
+        let cu = (uv.x - 0.5 * (rect[0] + rect[1])) / (rect[1] - rect[0]);
+        let cv = (uv.y - 0.5 * (rect[2] + rect[3])) / (rect[3] - rect[2]);
+        l.mean[s] + l.du[s] * cu + l.dv[s] * cv
+    }
+
+    /// Child `k` of `restrict` is the child `k` of `Hierarchy::child_rects`: the restricted
+    /// function equals the parent's everywhere over that child, and the children's means,
+    /// weighted by area, give back the parent's.
+    #[test]
+    fn restrict_follows_the_hierarchys_child_order() {
+        let l = Linear {
+            mean: [Rgb::new(1.0, 2.0, 3.0), Rgb::new(0.5, 0.0, 0.25)],
+            du: [Rgb::new(0.4, -0.2, 1.0), Rgb::new(0.0, 0.3, 0.0)],
+            dv: [Rgb::new(-0.6, 0.1, 0.5), Rgb::new(0.2, 0.0, -0.1)],
+        };
+        let rect = [0.0, 1.0, 0.0, 1.0];
+        for split in [Split::U, Split::V, Split::Both] {
+            let rects = Hierarchy::child_rects(rect, split);
+            let mut mean = [Rgb::ZERO; 2];
+            for (k, r) in rects.iter().enumerate() {
+                let c = l.restrict(split, k as u32);
+                let w = (r[1] - r[0]) * (r[3] - r[2]);
+                for (s, m) in mean.iter_mut().enumerate() {
+                    *m += c.mean[s] * w;
+                    for (fu, fv) in [(0.1, 0.2), (0.5, 0.5), (0.9, 0.7), (0.3, 0.95)] {
+                        let uv = Vec2::new(r[0] + fu * (r[1] - r[0]), r[2] + fv * (r[3] - r[2]));
+                        let (got, want) = (eval(&c, s, *r, uv), eval(&l, s, rect, uv));
+                        assert!(
+                            (got - want).abs().max_element() < 1e-6,
+                            "{split:?} child {k} side {s} at {uv}: {got} vs {want}"
+                        );
+                    }
+                }
+            }
+            for (m, want) in mean.iter().zip(&l.mean) {
+                assert!((*m - *want).abs().max_element() < 1e-6, "{split:?}");
+            }
+        }
+    }
+
+    /// The directional model is clamped at zero and gives `a + b . n` elsewhere.
+    #[test]
+    fn directional_is_linear_in_the_normal_and_clamped() {
+        let d = Directional {
+            a: Rgb::splat(0.25),
+            b: [Rgb::splat(0.5), Rgb::ZERO, Rgb::ZERO],
+        };
+        assert_eq!(d.at(Vec3::X), Rgb::splat(0.75));
+        assert_eq!(d.at(Vec3::Y), Rgb::splat(0.25));
+        assert_eq!(d.at(-Vec3::X), Rgb::ZERO);
+    }
+}
