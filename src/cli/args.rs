@@ -262,7 +262,7 @@ pub struct ReferenceArgs {
 #[derive(Args, Debug, Clone)]
 pub struct SolverArgs {
     /// Preset: eps, minimum element area, quadrature, visibility rays and phi_ct.
-    #[arg(long, value_enum, default_value_t = Quality::Default)]
+    #[arg(long, default_value_t = Quality::Default, value_parser = quality())]
     pub quality: Quality,
     /// BFA threshold as a fraction of the total emitted power (overrides the preset).
     #[arg(long)]
@@ -285,4 +285,12 @@ pub struct SolverArgs {
     /// raised the relMSE, 3.0e-3 to 4.1e-3 to 5.1e-3).
     #[arg(long)]
     pub smooth: Option<u32>,
+}
+
+/// `--quality`: a preset by name, with the names as clap's possible values (for `--help` and
+/// its error messages).
+fn quality() -> impl clap::builder::TypedValueParser<Value = Quality> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(Quality::ALL.map(Quality::name))
+        .map(|name| name.parse::<Quality>().expect("one of the possible values"))
 }
