@@ -17,7 +17,7 @@
 //! - [`display`]: the render cache and the session that feeds it.
 //! - [`frontend`]: the command line; the one place that wires the parts together.
 // No unsafe code but one measured exception, allowed where it stands: the render cache's
-// prefetch hint (`display::cache::prefetch`).
+// prefetch hint (`display::cache::project::prefetch`).
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
