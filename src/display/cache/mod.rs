@@ -14,22 +14,26 @@
 //! edge, 1 corner) where a neighbour has a point and the 7x7 prefilter where none has.
 //!
 //! The state is split into planes, and each pass is a function of the planes it reads
-//! (`&`) and writes (`&mut`); [`RenderCache::frame`] only sequences them:
+//! (`&`) and writes (`&mut`); [`RenderCache::frame`] only sequences them, in this order:
 //!
-//! | pass (file)                     | reads                                   | writes                                  |
-//! |---------------------------------|-----------------------------------------|-----------------------------------------|
-//! | recolour ([`recolour`])         | snapshot; points' first hits and pixels | points' looks, birth index; the sweep   |
-//! | evict ([`evict`])               | —                                       | the point store                         |
-//! | project ([`project`])           | points' positions and looks             | points' pixels; the z-buffer; its keys  |
-//! | cull ([`cull`])                 | —                                       | z-buffer depths and indices             |
-//! | predict ([`predict`])           | z-buffer depths                         | the coverage flags                      |
-//! | prioritise, choose ([`priority`]) | z-buffer indices, tags; last samples; coverage | the priority levels              |
-//! | shade, record ([`shade`])       | samples taken; the still view           | the pixels' sample history              |
-//! | place, splat ([`insert`])       | the z-buffer's indices                  | the point store; the z-buffer           |
-//! | fill ([`fill`])                 | the z-buffer; sample history; still view | the displayed image                    |
+//! | file: pass             | reads                                   | writes                   |
+//! |------------------------|-----------------------------------------|--------------------------|
+//! | `recolour`: recolour   | snapshot; points' hits, `pix`           | looks, births; sweep     |
+//! | `evict`: evict         | -                                       | the point store          |
+//! | `project`: project     | points' positions, looks                | `pix`; z-buffer; keys    |
+//! | `cull`: cull           | z depths                                | z depths, indices        |
+//! | `predict`: predict     | z depths                                | coverage flags           |
+//! | `priority`: prioritise | z indices, tags; last samples; coverage | priority levels          |
+//! | `priority`: choose     | levels; coverage; z indices             | -                        |
+//! | `shade`: shade, record | samples taken; still view               | pixels' sample history   |
+//! | `insert`: place        | z indices                               | store; z depths, indices |
+//! | `insert`: splat        | new points' positions, looks            | their `pix`; z-buffer    |
+//! | `fill`: fill           | z-buffer; sample history; still view    | the displayed image      |
 //!
-//! The point store and its birth index are in [`point`]; the z-buffer ([`ZBuffer`]), the
-//! still view ([`StillView`]), the frame's clock ([`Tick`]) and the stage images here.
+//! ("z" is the z-buffer, "births" the point store's birth index, `pix` its points' pixels.)
+//! `point.rs` holds the point store and its birth index; this file the z-buffer, the still
+//! view, the frame's clock and the stage images. Each file's own documentation says what it
+//! owns and the invariants it keeps.
 //!
 //! Invariants: the cache holds at most `capacity` points; a point's colour is either a
 //! lookup of the snapshot its stamp names (diffuse) or a traced sample (view dependent),
