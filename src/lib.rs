@@ -21,7 +21,7 @@
 //! The command line is the binary's (`src/cli/`): no module of the library names clap,
 //! anyhow or minifb.
 // No unsafe code but one measured exception, allowed where it stands: the render cache's
-// prefetch hint (`display::cache::prefetch`).
+// prefetch hint (`display::cache::project::prefetch`).
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
