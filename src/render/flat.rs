@@ -12,7 +12,6 @@ use crate::radiosity::Snapshot;
 use crate::scene::Scene;
 use crate::Rgb;
 use glam::Vec2;
-use rayon::prelude::*;
 
 /// The flat render of `snapshot`, with `strata x strata` stratified eye rays per pixel (box
 /// filter), in parallel over rows. Deterministic: the strata are cell centres.
@@ -31,32 +30,16 @@ impl Renderer for Flat<'_> {
     fn render(&self, _scene: &Scene, accel: &Accel, rig: &CameraRig) -> (Image, ()) {
         let (snapshot, strata) = (self.snapshot, self.strata);
         let k = strata.max(1);
-        let rows: Vec<Vec<Rgb>> = (0..rig.height)
-            .into_par_iter()
-            .map(|y| {
-                (0..rig.width)
-                    .map(|x| {
-                        let mut sum = Rgb::ZERO;
-                        for j in 0..k {
-                            for i in 0..k {
-                                let off = Vec2::new(
-                                    (i as f32 + 0.5) / k as f32,
-                                    (j as f32 + 0.5) / k as f32,
-                                );
-                                sum += radiance_along(
-                                    accel,
-                                    snapshot,
-                                    rig,
-                                    Vec2::new(x as f32, y as f32) + off,
-                                );
-                            }
-                        }
-                        sum / (k * k) as f32
-                    })
-                    .collect()
-            })
-            .collect();
-        (Image::from_rows(rig.width, rows), ())
+        let pixel = |x, y, _: &mut ()| {
+            let mut sum = Rgb::ZERO;
+            for j in 0..k {
+                for i in 0..k {
+                    sum += radiance_along(accel, snapshot, rig, super::stratum(x, y, i, j, k));
+                }
+            }
+            sum / (k * k) as f32
+        };
+        super::par_rows(rig, pixel, |(), ()| ())
     }
 }
 

@@ -22,7 +22,6 @@ use crate::sampling::Rng;
 use crate::scene::{ObjectId, Scene};
 use crate::Rgb;
 use glam::{Vec2, Vec3};
-use rayon::prelude::*;
 use serde::Serialize;
 
 /// Settings of the final render.
@@ -109,23 +108,7 @@ impl Renderer for Final<'_> {
             snapshot,
             params,
         };
-        let rows: Vec<(Vec<Rgb>, FullStats)> = (0..rig.height)
-            .into_par_iter()
-            .map(|y| {
-                let mut st = FullStats::default();
-                let row = (0..rig.width)
-                    .map(|x| tracer.pixel(rig, x, y, &mut st))
-                    .collect();
-                (row, st)
-            })
-            .collect();
-        let mut stats = FullStats::default();
-        let mut out = Vec::with_capacity(rows.len());
-        for (row, st) in rows {
-            out.push(row);
-            stats = stats.add(st);
-        }
-        (Image::from_rows(rig.width, out), stats)
+        super::par_rows(rig, |x, y, st| tracer.pixel(rig, x, y, st), FullStats::add)
     }
 }
 
@@ -210,10 +193,7 @@ impl PathTracer<'_> {
         let mut sum = Rgb::ZERO;
         for j in 0..k {
             for i in 0..k {
-                let p = Vec2::new(
-                    x as f32 + (i as f32 + 0.5) / k as f32,
-                    y as f32 + (j as f32 + 0.5) / k as f32,
-                );
+                let p = super::stratum(x, y, i, j, k);
                 st.eye_rays += 1;
                 let c = self.radiance(rig.ray(p), 0, Rgb::ONE, &mut rng, st);
                 if c.is_finite() {

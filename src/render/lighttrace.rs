@@ -23,7 +23,7 @@ use crate::material::TransportMode;
 use crate::sampling::{cosine_hemisphere, frame, Rng};
 use crate::scene::Scene;
 use crate::Rgb;
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f32::consts::PI;
@@ -141,10 +141,7 @@ impl Renderer for LightTraceParams {
                         let mut sum = Rgb::ZERO;
                         for j in 0..k {
                             for i in 0..k {
-                                let p = Vec2::new(
-                                    x as f32 + (i as f32 + 0.5) / k as f32,
-                                    y as f32 + (j as f32 + 0.5) / k as f32,
-                                );
+                                let p = super::stratum(x, y, i, j, k);
                                 let ray = rig.ray(p);
                                 rays += 1;
                                 if let Some(hit) = accel.intersect(&ray, f32::INFINITY) {

@@ -19,7 +19,6 @@ use crate::sampling::{power_heuristic, Rng};
 use crate::scene::Scene;
 use crate::Rgb;
 use glam::Vec2;
-use rayon::prelude::*;
 use serde::Serialize;
 
 /// Settings of a reference render.
@@ -202,22 +201,11 @@ impl<'a> Tracer<'a> {
 
     /// Renders the whole image in parallel (rows on the current rayon pool).
     pub fn render(&self, rig: &CameraRig) -> (Image, ReferenceStats) {
-        let rows: Vec<(Vec<Rgb>, ReferenceStats)> = (0..rig.height)
-            .into_par_iter()
-            .map(|y| {
-                let mut st = ReferenceStats::default();
-                let row = (0..rig.width)
-                    .map(|x| self.pixel(rig, x, y, &mut st))
-                    .collect();
-                (row, st)
-            })
-            .collect();
-        let (rows, row_stats): (Vec<Vec<Rgb>>, Vec<ReferenceStats>) = rows.into_iter().unzip();
-        let stats = row_stats
-            .into_iter()
-            .fold(ReferenceStats::default(), |a, b| a.add(b));
-        let img = Image::from_rows(rig.width, rows);
-        (img, stats)
+        super::par_rows(
+            rig,
+            |x, y, st| self.pixel(rig, x, y, st),
+            ReferenceStats::add,
+        )
     }
 }
 
