@@ -520,6 +520,168 @@ emission = [1.0, 1.0, 1.0]
     sc.write("furnace-clutter.toml")
 
 
+# ------------------------------------------------------------------ (i) MGF interior
+class Mgf:
+    """Writes MGF 2.0 text: named vertices, faces, spheres, cylinders, cones and rings."""
+
+    def __init__(self, header):
+        self.out = [header.rstrip() + "\n"]
+        self.n = 0
+
+    def raw(self, text):
+        self.out.append(text.rstrip() + "\n")
+
+    def vertex(self, p, normal=None):
+        self.n += 1
+        name = f"v{self.n}"
+        s = f"v {name} =\n\tp {p[0]:.6g} {p[1]:.6g} {p[2]:.6g}\n"
+        if normal:
+            s += f"\tn {normal[0]:.6g} {normal[1]:.6g} {normal[2]:.6g}\n"
+        self.out.append(s)
+        return name
+
+    def face(self, pts):
+        names = [self.vertex(p) for p in pts]
+        self.out.append("f " + " ".join(names) + "\n")
+
+    def quad(self, o, u, v):
+        # Counter-clockwise seen from the front: o, o+u, o+u+v, o+v (normal u x v).
+        self.face([o, add(o, u), add(add(o, u), v), add(o, v)])
+
+    def box(self, lo, hi, outward=True, skip=()):
+        dx, dy, dz = (hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
+        X, Y, Z = (dx, 0, 0), (0, dy, 0), (0, 0, dz)
+        faces = [
+            ("-y", lo, X, Z),
+            ("+y", (lo[0], hi[1], lo[2]), Z, X),
+            ("-z", lo, Y, X),
+            ("+z", (lo[0], lo[1], hi[2]), X, Y),
+            ("-x", lo, Z, Y),
+            ("+x", (hi[0], lo[1], lo[2]), Y, Z),
+        ]
+        centre = scale(add(lo, hi), 0.5)
+        for label, o, u, v in faces:
+            if label in skip:
+                continue
+            if not outward:
+                u, v = v, u
+            mid = add(o, scale(add(u, v), 0.5))
+            assert (dot(cross(u, v), sub(mid, centre)) > 0) == outward
+            self.quad(o, u, v)
+
+    def write(self, file):
+        with open(os.path.join(HERE, file), "w") as f:
+            f.write("".join(self.out))
+
+
+def mgf_room():
+    m = Mgf(
+        """# A small furnished living room for radcast's accuracy suite (scenes/accuracy/mgf-room.toml).
+# Written by scenes/accuracy/generate.py. Units: metres. Uses only: m (c, rd, rs, ed), v (p, n),
+# f, sph, cyl, cone, ring; no xf. Faces are counter-clockwise seen from their front.
+m plaster =
+	c
+	rd 0.7
+m ceiling_paint =
+	c
+	rd 0.8
+m oak_floor =
+	c
+	rd 0.3
+	c
+	rs 0.05 0.1
+m walnut =
+	c
+	rd 0.25
+m sofa_fabric =
+	c
+	rd 0.5
+m rug_wool =
+	c
+	rd 0.5
+m brass =
+	c
+	rd 0.4
+m globe =
+	c
+	ed 500
+"""
+    )
+    # Room 5 (x) x 2.6 (y) x 4 (z), walls facing in.
+    m.raw("o room\nm plaster")
+    m.box((0.0, 0.0, 0.0), (5.0, 2.6, 4.0), outward=False, skip=("-y", "+y"))
+    m.raw("m oak_floor")
+    m.quad((0.0, 0.0, 0.0), (0, 0, 4.0), (5.0, 0, 0))
+    m.raw("m ceiling_paint")
+    m.quad((0.0, 2.6, 0.0), (5.0, 0, 0), (0, 0, 4.0))
+    m.raw("o\no table\nm walnut")
+    # Coffee table: top 1.2 x 0.04 x 0.6 at 0.45, four 0.05 legs.
+    x0, x1, z0, z1, h = 1.9, 3.1, 1.6, 2.2, 0.45
+    m.box((x0, h - 0.04, z0), (x1, h, z1))
+    for x, z in [(x0, z0), (x1 - 0.05, z0), (x0, z1 - 0.05), (x1 - 0.05, z1 - 0.05)]:
+        m.box((x, 0.0, z), (x + 0.05, h - 0.04, z + 0.05))
+    m.raw("o\no sofa\nm sofa_fabric")
+    # Sofa against the +z wall: seat, back, two arms.
+    m.box((1.3, 0.0, 3.1), (3.7, 0.42, 3.95))
+    m.box((1.3, 0.42, 3.7), (3.7, 0.85, 3.95))
+    m.box((1.05, 0.0, 3.1), (1.3, 0.62, 3.95))
+    m.box((3.7, 0.0, 3.1), (3.95, 0.62, 3.95))
+    m.raw("o\no rug\nm rug_wool")
+    c = m.vertex((2.5, 0.005, 2.0), normal=(0, 1, 0))
+    m.raw(f"ring {c} 0 1.3")
+    m.raw("o\no floor_lamp\nm brass")
+    # A floor lamp by the sofa: a stem, a cone shade open at both ends, a base disc.
+    b = m.vertex((4.4, 0.0, 3.4), normal=(0, 1, 0))
+    t = m.vertex((4.4, 1.45, 3.4))
+    m.raw(f"cyl {b} 0.02 {t}")
+    d = m.vertex((4.4, 0.01, 3.4), normal=(0, 1, 0))
+    m.raw(f"ring {d} 0 0.18")
+    s0 = m.vertex((4.4, 1.4, 3.4))
+    s1 = m.vertex((4.4, 1.7, 3.4))
+    m.raw(f"cone {s0} 0.25 {s1} 0.12")
+    m.raw("m globe")
+    g = m.vertex((4.4, 1.5, 3.4))
+    m.raw(f"sph {g} 0.08")
+    m.raw("o\no pendant\nm brass")
+    top = m.vertex((2.5, 2.6, 2.0))
+    bot = m.vertex((2.5, 2.25, 2.0))
+    m.raw(f"cyl {top} 0.01 {bot}")
+    m.raw("m globe")
+    g = m.vertex((2.5, 2.1, 2.0))
+    m.raw(f"sph {g} 0.15")
+    m.raw("o")
+    m.write("living-room.mgf")
+
+    sc = Scene(
+        """# Accuracy suite (i): an MGF interior. living-room.mgf (written by generate.py) imported
+# whole: a 5 x 2.6 x 4 room with a glossy oak floor (MGF rd 0.3 + rs 0.05 alpha 0.1), a coffee
+# table on thin legs, a sofa, a round rug (MGF ring), a floor lamp (cyl, cone shade, a globe)
+# and a pendant globe; the globes emit (MGF ed 500 lm/m^2: radiance 500/pi, outward only).
+# The sofa and the rug take TOML materials through [import.materials] (MGF colours here are
+# all neutral, so the TOML gives them colour).
+# What it stresses: the MGF path (faces, ring, cone, curved emitters), furniture contact
+# shadows, a hidden-ish light inside a shade, and one glossy lobe in a big receiver.
+"""
+    )
+    sc.raw(camera((0.4, 1.6, 0.3), (3.0, 0.7, 2.8), 60.0, exposure=0.5))
+    sc.raw(
+        """
+[materials.sofa]
+diffuse = [0.15, 0.25, 0.55]
+
+[materials.rug]
+diffuse = [0.6, 0.2, 0.12]
+
+[[import]]
+file = "living-room.mgf"
+[import.materials]
+sofa_fabric = "sofa"
+rug_wool = "rug"
+"""
+    )
+    sc.write("mgf-room.toml")
+
+
 if __name__ == "__main__":
     small_shadow()
     contact()
@@ -529,3 +691,4 @@ if __name__ == "__main__":
     indirect()
     caustic_big()
     furnace_clutter()
+    mgf_room()
