@@ -21,6 +21,8 @@ import tomllib
 
 # radcast's constants (src/material/mod.rs): below this GGX alpha a lobe is perfectly smooth.
 SMOOTH_ALPHA = 1e-3
+# ... and an ior this close to 1 is a smooth pass-through whatever the roughness.
+PASS_THROUGH_IOR = 1e-4
 # Segments around the axis of a tessellated cone or ring (relative area error ~ (pi/N)^2 / 2).
 SEGMENTS = 512
 
@@ -123,6 +125,10 @@ def conductor(s, alpha):
 
 def dielectric(t, alpha, ior):
     """radcast's transmission lobe: `t` times the (rough) dielectric of index `ior`."""
+    if ior < 1 + PASS_THROUGH_IOR:
+        # radcast treats this as a smooth pass-through; Mitsuba has no equal (the `null` BSDF
+        # would drop the lobe's Fresnel reflection and its weight).
+        raise Unsupported(f"ior {ior}: a pass-through dielectric")
     common = (f'<float name="int_ior" value="{f(ior)}"/><float name="ext_ior" value="1"/>'
               f'{rgb("specular_reflectance", t)}{rgb("specular_transmittance", t)}')
     if alpha < SMOOTH_ALPHA:
