@@ -38,17 +38,26 @@ def main():
     ap.add_argument("--variant", default="scalar_rgb")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--work", help="directory for the converted scene")
+    ap.add_argument("--mixed", choices=["blend", "plugin"],
+                    help="materials with several lobes: Mitsuba's blendbsdf, or radcast_bsdf.py's "
+                    "exact model (default: plugin on llvm variants, blend on scalar ones, where a "
+                    "Python BSDF is called per sample)")
     a = ap.parse_args()
 
     import mitsuba as mi
     import numpy as np
 
     mi.set_variant(a.variant)
+    mixed = a.mixed or ("plugin" if a.variant.startswith("llvm") else "blend")
+    if mixed == "plugin":
+        import radcast_bsdf
+
+        radcast_bsdf.register()
     name = os.path.splitext(os.path.basename(a.scene))[0]
     work = a.work or os.path.join("target", "mitsuba", name)
     pass_spp = min(a.pass_spp, a.spp)
     try:
-        xml = to_mitsuba.convert(a.scene, work, a.width, a.height, pass_spp)
+        xml = to_mitsuba.convert(a.scene, work, a.width, a.height, pass_spp, mixed)
     except to_mitsuba.Unsupported as e:
         sys.exit(f"render: {a.scene}: not converted: {e}")
     scene = mi.load_file(xml)
@@ -66,7 +75,7 @@ def main():
     if not np.all(np.isfinite(mean)):
         sys.exit("render: non-finite pixels")
     mi.Bitmap(mean, mi.Bitmap.PixelFormat.RGB).write(a.output)
-    print(f"mitsuba {a.variant}: {mean.shape[1]}x{mean.shape[0]} {a.spp} spp in {time.time() - t0:.1f} s -> {a.output}")
+    print(f"mitsuba {a.variant} (mixed: {mixed}): {mean.shape[1]}x{mean.shape[0]} {a.spp} spp in {time.time() - t0:.1f} s -> {a.output}")
 
 
 if __name__ == "__main__":

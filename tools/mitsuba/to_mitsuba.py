@@ -142,7 +142,7 @@ def blend(first, second, w):
     return f'<bsdf type="blendbsdf"><float name="weight" value="{f(w)}"/>{first}{second}</bsdf>'
 
 
-def bsdf(m):
+def bsdf(m, mixed="blend"):
     """The Mitsuba BSDF meaning radcast's `diffuse/pi + specular*ggx + transmission*diel`.
 
     Mitsuba's blendbsdf is a convex combination, so each lobe is written at its weight's
@@ -152,6 +152,12 @@ def bsdf(m):
     """
     d, s, t = m.diffuse, m.specular, m.transmission
     ws, wt = max(s), max(t)
+    if mixed == "plugin" and sum(1 for c in (d, s, t) if max(c) > 0) > 1:
+        # radcast_bsdf.py: the exact mixed model (needs render.py's registration).
+        return ('<bsdf type="radcast_mixed">'
+                + "".join(f'<string name="{k}" value="{" ".join(f(x) for x in c)}"/>'
+                          for k, c in (("diffuse", d), ("specular", s), ("transmission", t)))
+                + f'<float name="alpha" value="{f(m.roughness)}"/><float name="ior" value="{f(m.ior)}"/></bsdf>')
     parts = []  # (weight, reflectance, maker)
     if max(d) > 0:
         parts.append([1.0 - ws - wt, d, lambda c: f'<bsdf type="diffuse">{rgb("reflectance", c)}</bsdf>'])
@@ -388,7 +394,9 @@ def load_mgf(path):
 
 
 # --------------------------------------------------------------------------- scene
-def convert(scene_path, out_dir, width=None, height=None, spp=64):
+def convert(scene_path, out_dir, width=None, height=None, spp=64, mixed="blend"):
+    """Writes out_dir/scene.xml; `mixed` = "blend" (Mitsuba's blendbsdf, see README) or
+    "plugin" (radcast_bsdf.py's exact model for materials with more than one lobe)."""
     with open(scene_path, "rb") as fh:
         t = tomllib.load(fh)
     os.makedirs(out_dir, exist_ok=True)
@@ -434,7 +442,7 @@ def convert(scene_path, out_dir, width=None, height=None, spp=64):
            '</sensor>']
     for name, m in mats.items():
         out.append(f'<!-- {name} -->')
-        out.append(bsdf(m).replace("<bsdf ", f'<bsdf id="{xml_id(name)}" ', 1))
+        out.append(bsdf(m, mixed).replace("<bsdf ", f'<bsdf id="{xml_id(name)}" ', 1))
     for i, o in enumerate(objects):
         m = mats[o["material"]]
         s = shape_xml(o, meshes)
@@ -461,9 +469,10 @@ def main():
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
     ap.add_argument("--spp", type=int, default=64)
+    ap.add_argument("--mixed", choices=["blend", "plugin"], default="blend")
     a = ap.parse_args()
     try:
-        print(convert(a.scene, a.out_dir, a.width, a.height, a.spp))
+        print(convert(a.scene, a.out_dir, a.width, a.height, a.spp, a.mixed))
     except Unsupported as e:
         sys.exit(f"to_mitsuba: {a.scene}: not converted: {e}")
 
