@@ -159,8 +159,10 @@ def small_shadow():
     sc = Scene(
         """# Accuracy suite (a): a small object shadowing a large receiver in a big room.
 # A diffuse ring (open tube, radius 1, height 0.8) and a ball (radius 0.6) on a 6 x 4 table in
-# a 20 x 8 x 20 room lit by one 0.5 x 0.5 ceiling light off to the side, so that both shadows
-# fall on the table. What it stresses: element size must follow the light, not the room.
+# a 20 x 8 x 20 room lit by one 0.5 x 0.5 ceiling light off to the side (30-40 degrees above
+# the objects), so that both shadows fall on the table, towards the camera: the ring's inner
+# floor half in shadow and a crescent about 1 wide outside it; the ball's shadow centred about
+# (1.6, 2.5, -0.8). What it stresses: element size must follow the light, not the room.
 """
     )
     sc.raw(camera((5.5, 6.5, -8.0), (0.0, 2.3, 0.0), 40.0))
@@ -178,17 +180,18 @@ diffuse = [0.55, 0.4, 0.25]
 [materials.white]
 diffuse = [0.8, 0.8, 0.8]
 
-# Irradiance on the table ~ L * 0.25 / 5.5^2, table radiance ~ 0.55/pi * that ~ 0.0015 L.
+# Irradiance on the table ~ L * 0.25 * 0.67^2 / 7.2^2, table radiance ~ 0.55/pi * that
+# ~ 0.00038 L.
 [materials.lamp]
-emission = [400.0, 380.0, 340.0]
+emission = [1200.0, 1140.0, 1020.0]
 """
     )
     sc.room((-10.0, 0.0, -10.0), (10.0, 8.0, 10.0), "wall", "room")
     table(sc, -3.0, 3.0, -2.0, 2.0, 2.5, 0.1, 0.15, "wood", "table")
-    sc.cylinder((-0.8, 2.5, 0.2), (-0.8, 3.3, 0.2), 1.0, "white", "ring")
-    sc.sphere((1.6, 3.1, -0.6), 0.6, "white", "ball")
-    # Light 5.4 above the table top, up and to the -x/+z side; normal -y (u x v).
-    sc.quad((-3.25, 7.9, 1.75), (0.5, 0, 0), (0, 0, 0.5), "lamp", "lamp")
+    sc.cylinder((-1.5, 2.5, 0.5), (-1.5, 3.3, 0.5), 1.0, "white", "ring")
+    sc.sphere((0.8, 3.1, -0.2), 0.6, "white", "ball")
+    # Light on the ceiling, centred at (-6, 7.9, 4) (to the -x/+z side); normal -y (u x v).
+    sc.quad((-6.25, 7.9, 3.75), (0.5, 0, 0), (0, 0, 0.5), "lamp", "lamp")
     sc.write("small-shadow.toml")
 
 
