@@ -12,7 +12,7 @@ averaged (equal weights, so the mean is exactly the N-sample estimate), which ke
 llvm variant's wavefront memory bounded and lets a long run print its progress.
 
 Mitsuba uses every core; run it under `nice -n 19`. Both drjit.set_thread_count(1) and
-`taskset -c 0` deadlocked the scalar variant's block renderer here (Mitsuba 3.9.1).
+`taskset -c 0` made the scalar variant hang here (Mitsuba 3.9.1).
 
 Needs `pip install mitsuba` (and numpy). `scalar_rgb` needs nothing else; `llvm_ad_rgb` is
 faster and needs libLLVM (Debian: libllvm19; DRJIT_LIBLLVM_PATH points Dr.Jit at it).
