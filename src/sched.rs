@@ -142,8 +142,8 @@ fn next_stride(stride: u32, gap: Duration) -> u32 {
 /// solver off the display's cores: Linux's scheduler (EEVDF) lets a running thread finish
 /// its time slice before a waking thread of higher priority takes its core, so each of the
 /// display's parallel passes waited for the solver's slice to end on a core. `SCHED_IDLE`
-/// made the frames beside a running solver markedly faster, and the solver converge that
-/// many frames later, as it no longer takes time from the display (`docs/performance.md`).
+/// made the frames beside a running solver markedly faster, and the solver converge more
+/// frames later, as it no longer takes time from the display (`docs/performance.md`).
 /// Failing costs only the display's rate, so it is reported, not fatal.
 fn lower_priority() {
     #[cfg(target_os = "linux")]

@@ -677,7 +677,8 @@ const TOLERATED: &[(&str, usize, &str, fn(&Imported))] = &[
             assert!(close(centre(i, 0), Vec3::new(0.5, 0.5, 0.0), 1e-6));
         },
     ),
-    ("lost_p.mgf", 3, "unknown entity \"0\"", |i| {
+    ("lost_p.mgf", 4, "unknown entity \"1\"", |i| {
+        // Not (1, 1, 0): the stray line is not taken as the point.
         assert_eq!(i.objects.len(), 1);
         let b = i.objects[0].shape.bounds();
         assert!(close(b.min, Vec3::ZERO, 1e-4) && close(b.max, Vec3::new(2.0, 2.0, 0.0), 1e-4));

@@ -296,7 +296,7 @@ fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
             "emitters": emitters.len(),
             "surface_area": area,
             "bounds": { "min": b.min.to_array(), "max": b.max.to_array() },
-            "warnings": scene.warnings.len(),
+            "warnings": mgf_report.as_ref().map_or(scene.warnings.len(), |r| r.warnings.total()),
             "load_seconds": load_s,
             "mgf_entities": mgf_report.as_ref().map(|r| r.stats),
             "mgf_warnings": mgf_report.as_ref().map(|r| &r.warnings),

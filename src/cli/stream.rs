@@ -91,7 +91,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
         for f in 0..a.frames {
             let (t, rig) = cam_at(f);
             let (_, next) = cam_at(f + 1);
-            let r = d.frame(&rig, &next, t).clone();
+            let r = d.frame(&rig, &next, t)?.clone();
             if to_stdout {
                 match a.format {
                     Format::Rgb24 => {

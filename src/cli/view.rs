@@ -160,7 +160,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
         while window.is_open() && !window.is_key_down(Key::Escape) && a.frames.is_none_or(|n| f < n)
         {
             let now = Instant::now();
-            if !d.ready() {
+            if !d.ready()? {
                 // Keep the window alive while the first solver iteration runs.
                 window.set_title("radcast - solving the first iteration...");
                 window.update();
@@ -206,7 +206,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
             let rig = CameraRig::new(&cam, w, h);
             let next = CameraRig::new(&next_cam, w, h);
             d.cache().stages = stage != Stage::Final;
-            let r = d.frame(&rig, &next, (now - start).as_secs_f32()).clone();
+            let r = d.frame(&rig, &next, (now - start).as_secs_f32())?.clone();
             let px = d.shown(stage);
             for (o, p) in buf.iter_mut().zip(px) {
                 let [r, g, b] = encode_srgb8(*p * exposure);
@@ -278,9 +278,12 @@ fn take_dir(out: &Path, index: u32) -> PathBuf {
 fn save_take(out: &Path, t: &Take) -> Result<()> {
     let p = out.join(format!("path-{:03}.txt", t.index));
     // A take stopped before its first frame has no keys: nothing to save.
-    let Ok(path) = CameraPath::new(t.keys.clone()) else {
-        eprintln!("view: take {} has no camera keys: nothing saved", t.index);
-        return Ok(());
+    let path = match CameraPath::new(t.keys.clone()) {
+        Ok(path) => path,
+        Err(e) => {
+            eprintln!("view: take {}: {e}: nothing saved", t.index);
+            return Ok(());
+        }
     };
     std::fs::write(&p, path.to_text("radcast view camera path"))
         .with_context(|| format!("writing {}", p.display()))?;

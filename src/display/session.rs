@@ -88,6 +88,9 @@ pub enum SessionError {
     /// The solver thread could not be started.
     #[error("starting the solver thread: {0}")]
     SolverThread(#[source] std::io::Error),
+    /// The solver thread ended (it panicked) before its first snapshot.
+    #[error("the solver stopped before its first snapshot")]
+    SolverStopped,
 }
 
 /// What the solver thread tells the display after each snapshot it publishes.
@@ -225,11 +228,15 @@ impl Display<'_> {
     }
 
     /// One frame from `rig`, with `next` the camera expected one frame later (equal to `rig`
-    /// when it holds still); `time` goes into the record. Returns the frame's record.
-    ///
-    /// # Panics
-    /// If the solver thread ended (it panicked) before publishing its first snapshot.
-    pub fn frame(&mut self, rig: &CameraRig, next: &CameraRig, time: f32) -> &FrameRecord {
+    /// when it holds still); `time` goes into the record. Returns the frame's record, or
+    /// [`SessionError::SolverStopped`] if the solver thread ended (it panicked) before
+    /// publishing its first snapshot.
+    pub fn frame(
+        &mut self,
+        rig: &CameraRig,
+        next: &CameraRig,
+        time: f32,
+    ) -> Result<&FrameRecord, SessionError> {
         if let Some(s) = self.lockstep.as_mut() {
             if !self.converged {
                 self.converged = s.step();
@@ -243,10 +250,9 @@ impl Display<'_> {
             if let Some(s) = self.slot.latest() {
                 break s;
             }
-            assert!(
-                self.hear(true),
-                "the solver thread stopped before its first snapshot"
-            );
+            if !self.hear(true) && self.slot.latest().is_none() {
+                return Err(SessionError::SolverStopped);
+            }
         };
         let solving = !self.converged;
         // Timed from here: the solver's work (in lockstep) and the wait for its first
@@ -274,13 +280,21 @@ impl Display<'_> {
             solving,
             cache: st,
         });
-        &self.records[frame as usize]
+        Ok(&self.records[frame as usize])
     }
 
     /// Whether a frame can be shown without waiting: the solver has published its first
-    /// snapshot (always, in lockstep, where the frame takes the step itself).
-    pub fn ready(&self) -> bool {
-        self.lockstep.is_some() || self.slot.latest().is_some()
+    /// snapshot (always, in lockstep, where the frame takes the step itself);
+    /// [`SessionError::SolverStopped`] if it never will.
+    pub fn ready(&mut self) -> Result<bool, SessionError> {
+        if self.lockstep.is_some() || self.slot.latest().is_some() {
+            return Ok(true);
+        }
+        // The solver publishes before it tells: gone without a snapshot, it never will.
+        if !self.hear(false) && self.slot.latest().is_none() {
+            return Err(SessionError::SolverStopped);
+        }
+        Ok(self.slot.latest().is_some())
     }
 
     /// The render cache (its images and stage switches).

@@ -360,12 +360,11 @@ impl Loader {
     /// A check where radcast would be stricter than the parser library: an error in strict
     /// mode, else a warning of kind `tolerated` and the caller goes on with its documented
     /// value.
-    fn tolerate(&mut self, at: &At, msg: String) -> Res<()> {
+    fn tolerate(&mut self, kind: &str, at: &At, msg: String) -> Res<()> {
         if self.options.strict {
             return Err(at.bad(format!("{msg} (an error in strict mode)")));
         }
-        self.warnings
-            .push("tolerated", format!("{}: {msg}", at.place()));
+        self.warnings.push(kind, format!("{}: {msg}", at.place()));
         Ok(())
     }
 
@@ -426,6 +425,7 @@ impl Loader {
         let spec = XfSpec::parse(args).map_err(|m| at.bad(m))?;
         if spec.negative_scale {
             self.tolerate(
+                "negative scale",
                 at,
                 "negative transform scale -s: applied as a reflection through the origin \
                  times |s|"
@@ -441,7 +441,7 @@ impl Loader {
         // The parser library discards `ies` without looking at its arguments: a malformed one
         // is only an error in strict mode.
         if let Err(m) = check_ies_args(args) {
-            self.tolerate(at, format!("ies: {m}"))?;
+            self.tolerate("ies arguments", at, format!("ies: {m}"))?;
         }
         self.stats.ies += 1;
         self.warnings.push(
@@ -464,6 +464,7 @@ impl Loader {
             // (nearly) 0 has no colour: there is nothing to divide by.
             Err(_) if x >= 0.0 && y >= 0.0 && x + y <= 1.0 + 1e-9 => {
                 self.tolerate(
+                    "chromaticity y = 0",
                     at,
                     format!(
                         "chromaticity ({x}, {y}) has no luminance to scale by (y = 0); using \
@@ -591,7 +592,11 @@ impl Loader {
         if im < 0.0 {
             // The parser library only checks n_real; the imaginary part does not change
             // radcast's material (the metal's reflection is in rs), so 0 loses nothing.
-            self.tolerate(at, format!("ir imaginary part {im} is negative; using 0"))?;
+            self.tolerate(
+                "negative ir k",
+                at,
+                format!("ir imaginary part {im} is negative; using 0"),
+            )?;
             im = 0.0;
         }
         self.edit_material(|m| m.ir = (re, im));
@@ -892,6 +897,7 @@ impl Loader {
         let mut color = *self.colors.get();
         if !color.is_physical() {
             self.tolerate(
+                "unphysical colour",
                 at,
                 "the current colour has no physical chromaticity (a complementary \
                  spectrum?); the neutral colour is used"

@@ -198,11 +198,6 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     load_scene_with(path, &MgfOptions::default()).map(|(s, _)| s)
 }
 
-/// [`load_scene`] with the entity counts.
-pub fn load_scene_with_stats(path: &Path) -> Result<(Scene, MgfStats), SceneError> {
-    load_scene_with(path, &MgfOptions::default()).map(|(s, r)| (s, r.stats))
-}
-
 /// [`load_scene`] with options, and the counts and warnings of the load.
 pub fn load_scene_with(
     path: &Path,

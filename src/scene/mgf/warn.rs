@@ -21,7 +21,7 @@ fn shown(kind: &str) -> usize {
 /// One kind of warning: how many there were and the first few (each `file:line: message`).
 #[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct WarningKind {
-    /// Short name of the kind (`unknown`, `tolerated`, `nonplanar`, `degenerate`, ...).
+    /// Short name of the kind (`unknown`, `negative scale`, `chromaticity y = 0`, `nonplanar`, `degenerate`, ...).
     pub kind: String,
     /// Every warning of this kind.
     pub count: usize,
@@ -50,7 +50,9 @@ impl WarningSummary {
             }
         };
         k.count += 1;
-        if k.first.len() < shown(kind) {
+        // An array (`xf -a`) replays its entities: one bad line would fill the kept slots
+        // with the same text. Count every instance, show each place once.
+        if k.first.len() < shown(kind) && !k.first.contains(&msg) {
             k.first.push(msg);
         }
     }
