@@ -400,6 +400,21 @@ fn mirror_keeps_face_normals_mirrored() {
     assert!(close(front_normal(&i, 0), Vec3::Z, 1e-5));
 }
 
+/// A negative `xf -s` is a point reflection (times |s|): a face's front turns as the
+/// reflected normal does, so the reader must reverse its vertex order (the reflection has a
+/// negative determinant) or the face would keep facing +z.
+#[test]
+fn negative_scale_turns_face_normals_as_a_point_reflection() {
+    let f = "v a =\n p 0 0 1\nv b =\n p 1 0 1\nv c =\n p 0 1 1\n";
+    let i = parse(&format!("{f}xf -s -2\nf a b c\nxf\n")).unwrap();
+    assert!(close(front_normal(&i, 0), -Vec3::Z, 1e-5));
+    assert!((i.objects[0].shape.area() - 2.0).abs() < 1e-5);
+    assert!(i
+        .warnings
+        .iter()
+        .any(|w| w.contains("negative transform scale")));
+}
+
 #[test]
 fn ring_example_from_the_spec() {
     let i = parse("xf -t 5 0 0\nv v1 =\n\tp 0 10 0\n\tn 0 0 1\nxf -rx 180\nring v1 0 2\nxf\nxf\n")
