@@ -292,5 +292,5 @@ pub struct SolverArgs {
 fn quality() -> impl clap::builder::TypedValueParser<Value = Quality> {
     use clap::builder::TypedValueParser;
     clap::builder::PossibleValuesParser::new(Quality::ALL.map(Quality::name))
-        .map(|name| name.parse::<Quality>().expect("one of the possible values"))
+        .try_map(|name| name.parse::<Quality>())
 }

@@ -12,8 +12,14 @@ use std::path::Path;
 /// The `p` quantile (`p` in `[0, 1]`) of `sorted` (ascending) by nearest rank; `None` when
 /// there are no values.
 pub fn nearest_rank(sorted: &[f64], p: f64) -> Option<f64> {
-    let last = sorted.len().checked_sub(1)?;
-    Some(sorted[((last as f64 * p.clamp(0.0, 1.0)).round() as usize).min(last)])
+    rank(sorted.len(), p).map(|i| sorted[i])
+}
+
+/// The index of the `p` quantile among `len` sorted values by nearest rank, `round((len -
+/// 1) p)`; `None` when `len` is 0. For sorted values of any kind.
+pub fn rank(len: usize, p: f64) -> Option<usize> {
+    let last = len.checked_sub(1)?;
+    Some(((last as f64 * p.clamp(0.0, 1.0)).round() as usize).min(last))
 }
 
 /// The median of `v` by nearest rank (the upper one of an even count); `None` when empty.
@@ -110,7 +116,7 @@ pub fn summary(who: &str, opts: &DisplayOptions, records: &[FrameRecord]) -> Vec
     let changes = done.len() + unreached;
     if changes > 0 {
         done.sort_by(|a, b| a.1.total_cmp(&b.1));
-        let median = done.get(done.len() / 2).copied();
+        let median = rank(done.len(), 0.5).map(|i| done[i]);
         lines.push(format!(
             "{who}: {changes} camera changes: first updated frame after 1 frame; 95% fresh reached after {} of them{}",
             done.len(),

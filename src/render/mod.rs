@@ -62,7 +62,9 @@ fn par_rows<S: Default + Send>(
 }
 
 /// The centre of stratum `(i, j)` of `k x k` in pixel `(x, y)`, in image coordinates: the
-/// deterministic eye-ray positions of the stratified renderers.
+/// deterministic eye-ray positions of the stratified renderers. Called per eye ray from
+/// the renderers' own modules: inline, so that it costs what the expression it replaced did.
+#[inline]
 fn stratum(x: u32, y: u32, i: u32, j: u32, k: u32) -> Vec2 {
     Vec2::new(
         x as f32 + (i as f32 + 0.5) / k as f32,

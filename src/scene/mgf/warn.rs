@@ -39,16 +39,17 @@ pub struct WarningSummary {
 impl WarningSummary {
     /// Counts a warning and keeps its text if it is among the first few of its kind.
     pub fn push(&mut self, kind: &str, msg: String) {
-        let k = match self.kinds.iter().position(|k| k.kind == kind) {
-            Some(i) => &mut self.kinds[i],
+        let i = match self.kinds.iter().position(|k| k.kind == kind) {
+            Some(i) => i,
             None => {
                 self.kinds.push(WarningKind {
                     kind: kind.to_owned(),
                     ..WarningKind::default()
                 });
-                self.kinds.last_mut().expect("just pushed")
+                self.kinds.len() - 1
             }
         };
+        let k = &mut self.kinds[i];
         k.count += 1;
         // An array (`xf -a`) replays its entities: one bad line would fill the kept slots
         // with the same text. Count every instance, show each place once.
