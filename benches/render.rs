@@ -76,7 +76,7 @@ fn render_cache_frame(c: &mut Criterion) {
     let solved = Converged::solve(&scene, Quality::Default.params(&scene)).expect("objects");
     let (snap, shader) = (
         &solved.snapshot,
-        solved.shader(&scene, FullParams::default()),
+        solved.shader(&scene, radcast::display::session::shader_params()),
     );
     let (w, h) = (640, 480);
     let rig_at = |f: u32| {

@@ -32,7 +32,7 @@ fn main() -> anyhow::Result<()> {
     let budget = ((w * h) as f64 * num(4, 0.05)) as usize;
     let solved = Converged::solve(&scene, Quality::Default.params(&scene))?;
     let (snap, accel) = (&solved.snapshot, &solved.accel);
-    let shader = solved.shader(&scene, FullParams::default());
+    let shader = solved.shader(&scene, radcast::display::session::shader_params());
     let base = scene.camera.clone();
     let pose = |u: f32| {
         let mut cam = base.clone();

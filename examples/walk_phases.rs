@@ -16,7 +16,6 @@ use radcast::display::cache::RenderCache;
 use radcast::display::stats::Summary;
 use radcast::display::Converged;
 use radcast::radiosity::Quality;
-use radcast::render::full::FullParams;
 use radcast::render::CameraRig;
 use radcast::scene::camera_path::CameraPath;
 use radcast::scene::Scene;
@@ -65,7 +64,7 @@ fn main() -> Result<()> {
     let solved = Converged::solve(&scene, Quality::Default.params(&scene))?;
     let (snap, shader) = (
         &solved.snapshot,
-        solved.shader(&scene, FullParams::default()),
+        solved.shader(&scene, radcast::display::session::shader_params()),
     );
     let (w, h) = size;
     let rig_at = |f: u32| CameraRig::new(&keys.camera_at(&scene.camera, f as f32 / 30.0), w, h);

@@ -357,7 +357,7 @@ fn render_final_and_bench_error_run_end_to_end() {
         "{table}"
     );
     let rows = std::fs::read_to_string(&csv).unwrap();
-    assert_eq!(rows.lines().count(), 1 + 12, "{rows}");
+    assert_eq!(rows.lines().count(), 1 + 14, "{rows}");
     assert!(image::open(&plot).is_ok());
     // A missing reference is a clear error, not a panic.
     let out = radcast(&["bench-error", "scenes/furnace.toml", "--ref", "no/such.exr"]);

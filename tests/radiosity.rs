@@ -6,7 +6,7 @@ use radcast::material::Material;
 use radcast::radiosity::formfactor::analytic;
 use radcast::radiosity::hierarchy::Kind;
 use radcast::radiosity::transfer::Quadrature;
-use radcast::radiosity::{Quality, SnapshotSlot, Solver, SolverParams};
+use radcast::radiosity::{DirectLight, Quality, SnapshotSlot, Solver, SolverParams};
 use radcast::scene::{fixtures, Camera, MaterialId, Object, ObjectId, Scene};
 use radcast::Rgb;
 use std::f32::consts::PI;
@@ -30,6 +30,7 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
         uneven_split: true,
         smoothing: 0,
         seed: 7,
+        direct: DirectLight::Auto,
     }
 }
 

@@ -117,12 +117,17 @@ fn the_window_walks_records_and_survives_resizing_under_xvfb() {
         sleep(Duration::from_millis(100));
     };
     xdotool(&display, &["windowfocus", "--sync", &wid]);
-    sleep(Duration::from_millis(300));
-    let title = xdotool(&display, &["getwindowname", &wid]);
-    assert!(
-        title.contains("ms/frame") && title.contains("epoch"),
-        "{title}"
-    );
+    // The solver runs at idle priority: on a busy machine its first snapshot can take a
+    // while, and the title says so until then.
+    let t0 = Instant::now();
+    loop {
+        let title = xdotool(&display, &["getwindowname", &wid]);
+        if title.contains("ms/frame") && title.contains("epoch") {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "{title}");
+        sleep(Duration::from_millis(100));
+    }
     press(&display, "p");
     press(&display, "space");
     xdotool(&display, &["keydown", "w"]);

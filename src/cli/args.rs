@@ -1,7 +1,7 @@
 //! Command-line syntax.
 use super::stream::Format;
 use clap::{Args, Parser, Subcommand};
-use radcast::radiosity::Quality;
+use radcast::radiosity::{DirectLight, Quality};
 use std::path::PathBuf;
 
 /// radcast: global illumination including caustics, shown while you walk through a scene.
@@ -285,6 +285,19 @@ pub struct SolverArgs {
     /// raised the relMSE, 3.0e-3 to 4.1e-3 to 5.1e-3).
     #[arg(long)]
     pub smooth: Option<u32>,
+    /// Where the emitters' direct light is computed: `render` (shadow rays from every
+    /// diffuse point the final render and the display shade: sharp shadows, no leaks),
+    /// `radiosity` (the solution carries it, as in the paper), or `auto` (`render` when the
+    /// emitters cover at most 5% of the scene's surface).
+    #[arg(long, default_value_t = DirectLight::Auto, value_parser = direct_light())]
+    pub direct: DirectLight,
+}
+
+/// `--direct`: a choice by name, with the names as clap's possible values.
+fn direct_light() -> impl clap::builder::TypedValueParser<Value = DirectLight> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(DirectLight::ALL.map(DirectLight::name))
+        .try_map(|name| name.parse::<DirectLight>())
 }
 
 /// `--quality`: a preset by name, with the names as clap's possible values (for `--help` and

@@ -539,6 +539,7 @@ fn solver_params(scene: &Scene, a: &SolverArgs) -> Result<SolverParams> {
         }
         p.smoothing = n;
     }
+    p.direct = a.direct;
     Ok(p)
 }
 
@@ -582,7 +583,7 @@ fn solve_and_render<'a>(
     accel: &Accel,
     params: SolverParams,
     flat_only: bool,
-    strata: u32,
+    render: FullParams,
     (w, h): (u32, u32),
     quiet: bool,
 ) -> Result<Rendered<'a>> {
@@ -595,18 +596,14 @@ fn solve_and_render<'a>(
     let (image, full) = if flat_only {
         let (img, ()) = Flat {
             snapshot: &snapshot,
-            strata,
+            strata: render.strata,
         }
         .render(scene, accel, &rig);
         (img, None)
     } else {
-        let params = FullParams {
-            strata,
-            ..Default::default()
-        };
         let (img, st) = Final {
             snapshot: &snapshot,
-            params,
+            params: render,
         }
         .render(scene, accel, &rig);
         (img, Some(st))
@@ -742,12 +739,21 @@ fn render_cmd(
     let exposure = display_exposure(&scene, exposure)?;
     let params = solver_params(&scene, args)?;
     let accel = Accel::build(&scene);
-    let r = solve_and_render(&scene, &accel, params, flat_only, strata, (w, h), false)?;
+    let render = FullParams {
+        strata,
+        ..FullParams::for_rung(args.quality.rung())
+    };
+    let r = solve_and_render(&scene, &accel, params, flat_only, render, (w, h), false)?;
     write_image(&r.image, output, exposure)?;
     let kind = if flat_only { "flat" } else { "final" };
     let traced = r.full.map_or(String::new(), |f| {
+        let shadow = if f.shadow_rays > 0 {
+            format!(", {} shadow rays", f.shadow_rays)
+        } else {
+            String::new()
+        };
         format!(
-            ", {:.1}% of pixels traced ({} specular rays)",
+            ", {:.1}% of pixels traced ({} specular rays{shadow})",
             100.0 * f.fraction_traced(),
             f.secondary_rays
         )
@@ -783,6 +789,8 @@ struct ErrorRow {
     seconds: f64,
     rel_mse: f64,
     rmse: f64,
+    /// Mean of the image over the reference's, the three channels' ratios averaged.
+    mean_ratio: f64,
     /// The same over the pixels whose centre ray first meets a diffuse surface (where a
     /// `--composite` reference is converged; its other pixels carry the path tracer's noise).
     diffuse_rel_mse: f64,
@@ -816,8 +824,10 @@ fn bench_error_cmd(
     let rig = CameraRig::new(&scene.camera, size.0, size.1);
     let diffuse = diffuse_pixels(&scene, &accel, &rig);
     let mut rows = Vec::new();
-    println!("| method | setting | seconds | relMSE | RMSE | relMSE, diffuse pixels |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| method | setting | seconds | relMSE | RMSE | mean ratio | relMSE, diffuse pixels |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     // Measures an image against the reference and prints its row.
     let record = |method: &str, setting: String, seconds: f64, img: &Image| -> Result<ErrorRow> {
         let c = compare(&refimg, img).context("image sizes differ")?;
@@ -828,17 +838,22 @@ fn bench_error_cmd(
             seconds,
             rel_mse: c.rel_mse,
             rmse: c.rmse,
+            mean_ratio: c.mean_ratio.iter().sum::<f64>() / 3.0,
             diffuse_rel_mse: d,
         };
         println!(
-            "| {} | {} | {:.3} | {:.3e} | {:.3e} | {:.3e} |",
-            r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.diffuse_rel_mse
+            "| {} | {} | {:.3} | {:.3e} | {:.3e} | {:.4} | {:.3e} |",
+            r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.mean_ratio, r.diffuse_rel_mse
         );
         Ok(r)
     };
-    for (name, params) in Quality::ladder(&scene) {
+    for (rung, (name, params)) in Quality::ladder(&scene).into_iter().enumerate() {
         let t = Instant::now();
-        let r = solve_and_render(&scene, &accel, params, flat_only, strata, size, true)?;
+        let render = FullParams {
+            strata,
+            ..FullParams::for_rung(rung)
+        };
+        let r = solve_and_render(&scene, &accel, params, flat_only, render, size, true)?;
         let seconds = t.elapsed().as_secs_f64();
         if let Some(dir) = images {
             let file = dir.join(format!("radcast-{}.png", name.replace(' ', "-")));
@@ -871,11 +886,12 @@ fn bench_error_cmd(
         }
     }
     if let Some(p) = csv {
-        let mut out = String::from("method,setting,seconds,rel_mse,rmse,diffuse_rel_mse\n");
+        let mut out =
+            String::from("method,setting,seconds,rel_mse,rmse,mean_ratio,diffuse_rel_mse\n");
         for r in &rows {
             out += &format!(
-                "{},\"{}\",{},{},{},{}\n",
-                r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.diffuse_rel_mse
+                "{},\"{}\",{},{},{},{},{}\n",
+                r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.mean_ratio, r.diffuse_rel_mse
             );
         }
         std::fs::write(p, out).with_context(|| format!("writing {}", p.display()))?;

@@ -33,6 +33,20 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
+/// Light samples per diffuse point the display shades, when the snapshots leave the direct
+/// light to the renderer: a point is shaded once and then kept (a new snapshot changes only
+/// its indirect part), so its light samples' noise stays on the image while the camera moves.
+const DISPLAY_LIGHT_SAMPLES: u32 = 4;
+
+/// The settings of the samples the display shades (the final render's, with
+/// [`DISPLAY_LIGHT_SAMPLES`]); probes and benches of the render cache use the same.
+pub fn shader_params() -> FullParams {
+    FullParams {
+        light_samples: DISPLAY_LIGHT_SAMPLES,
+        ..FullParams::default()
+    }
+}
+
 /// Settings of a display session.
 #[derive(Clone, Debug)]
 pub struct DisplayOptions {
@@ -261,7 +275,7 @@ impl Display<'_> {
         let moving = next != rig;
         let camera_changed = self.prev.is_some_and(|p| p != *rig);
         self.prev = Some(*rig);
-        let shader = Shader::new(self.scene, self.accel, &snapshot, FullParams::default());
+        let shader = Shader::new(self.scene, self.accel, &snapshot, shader_params());
         let (cache, budget) = (&mut self.cache, self.pacer.budget());
         // In lockstep the solver shares this thread: its cores are never idle.
         let pool = match &self.idle_pool {

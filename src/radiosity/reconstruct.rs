@@ -56,16 +56,13 @@ pub struct Reconstruction {
 }
 
 impl Reconstruction {
-    /// The corner values of `snap` (a snapshot of `scene`) with `passes` extra smoothing
-    /// passes.
-    pub fn build(scene: &Scene, snap: &Snapshot, passes: u32) -> Self {
+    /// The corner values over the leaves of `snap` (a snapshot of `scene`) of `value` (one
+    /// per snapshot node and side) with `passes` extra smoothing passes.
+    pub fn build(scene: &Scene, snap: &Snapshot, mut value: Vec<[Rgb; 2]>, passes: u32) -> Self {
         let mut corners = vec![[[Rgb::ZERO; 4]; 2]; snap.node_count()];
-        let mut value: Vec<[Rgb; 2]> = (0..snap.node_count())
-            .map(|i| {
-                snap.node_radiance(i)
-                    .map(|c| if c.is_finite() { c } else { Rgb::ZERO })
-            })
-            .collect();
+        for v in &mut value {
+            *v = v.map(|c| if c.is_finite() { c } else { Rgb::ZERO });
+        }
         for (o, obj) in scene.objects.iter().enumerate() {
             let id = ObjectId(o as u32);
             let leaves = snap.leaves(id);

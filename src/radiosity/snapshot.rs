@@ -22,6 +22,15 @@ struct SnapNode {
     radiance: [Rgb; 2],
 }
 
+/// The reflected light without the emitters' direct part, for renderers that compute the
+/// direct light themselves: per snapshot node and side (radiance, no emission) and its
+/// display grids.
+#[derive(Clone, Debug)]
+struct Indirect {
+    radiance: Vec<[Rgb; 2]>,
+    recon: Reconstruction,
+}
+
 /// The solution at one moment: leaf radiances per object, side and (u, v).
 #[derive(Clone, Debug)]
 pub struct Snapshot {
@@ -30,20 +39,27 @@ pub struct Snapshot {
     roots: Vec<u32>,
     nodes: Vec<SnapNode>,
     recon: Reconstruction,
+    /// Present when the renderers are to sample the emitters' direct light
+    /// ([`crate::radiosity::DirectLight`]).
+    indirect: Option<Indirect>,
 }
 
 impl Snapshot {
     /// Copies the element trees of `h` (over `scene`) with radiosities `b` (per node and
-    /// side), and builds the display grids with `passes` extra smoothing passes.
+    /// side), and builds the display grids with `passes` extra smoothing passes. With
+    /// `reflected` (per node and side: the reflected radiosity without the emitters' direct
+    /// light), the snapshot also carries that part for renderers that sample the emitters.
     pub fn from_solution(
         epoch: u64,
         scene: &Scene,
         h: &Hierarchy,
         b: &[[Rgb; 2]],
+        reflected: Option<&[[Rgb; 2]]>,
         passes: u32,
     ) -> Self {
         let objects = scene.objects.len();
         let mut nodes = Vec::with_capacity(h.len());
+        let mut order = Vec::with_capacity(h.len());
         let mut roots = Vec::with_capacity(objects);
         for o in 0..objects as u32 {
             let top = h.object_node(ObjectId(o));
@@ -51,6 +67,7 @@ impl Snapshot {
             // Breadth first so that siblings stay contiguous.
             let mut queue = std::collections::VecDeque::from([top]);
             nodes.push(snap(h, b, top));
+            order.push(top);
             let mut next_slot = 0usize;
             while let Some(id) = queue.pop_front() {
                 crate::sched::yield_point();
@@ -61,6 +78,7 @@ impl Snapshot {
                     nodes[slot].first = nodes.len() as u32;
                     for c in node.children() {
                         nodes.push(snap(h, b, c));
+                        order.push(c);
                         queue.push_back(c);
                     }
                 }
@@ -71,9 +89,46 @@ impl Snapshot {
             roots,
             nodes,
             recon: Reconstruction::default(),
+            indirect: None,
         };
-        snap.recon = Reconstruction::build(scene, &snap, passes);
+        let values = (0..snap.nodes.len())
+            .map(|i| snap.node_radiance(i))
+            .collect();
+        snap.recon = Reconstruction::build(scene, &snap, values, passes);
+        if let Some(r) = reflected {
+            let radiance: Vec<[Rgb; 2]> = order
+                .iter()
+                .map(|id| r[id.index()].map(|c| c / PI))
+                .collect();
+            let recon = Reconstruction::build(scene, &snap, radiance.clone(), passes);
+            snap.indirect = Some(Indirect { radiance, recon });
+        }
         snap
+    }
+
+    /// True when the renderers are to compute the emitters' direct light themselves: then
+    /// [`Snapshot::smooth_indirect`] holds the rest of the reflected light.
+    pub fn direct_at_render(&self) -> bool {
+        self.indirect.is_some()
+    }
+
+    /// The reconstructed reflected radiance leaving side `side` of object `obj` at `uv`
+    /// without emission and, when [`Snapshot::direct_at_render`], without the emitters'
+    /// direct light. Zero when the snapshot does not carry that part.
+    pub fn smooth_indirect(&self, obj: ObjectId, side: usize, uv: Vec2) -> Rgb {
+        match (&self.indirect, self.leaf_at(obj, uv)) {
+            (Some(ind), Some((i, r))) => ind.recon.at(i, r, side, uv),
+            _ => Rgb::ZERO,
+        }
+    }
+
+    /// The flat reflected radiance of [`Snapshot::smooth_indirect`] (the leaf's value); zero
+    /// when the snapshot does not carry that part.
+    pub fn indirect(&self, obj: ObjectId, side: usize, uv: Vec2) -> Rgb {
+        match (&self.indirect, self.leaf_at(obj, uv)) {
+            (Some(ind), Some((i, _))) => ind.radiance[i][side & 1],
+            _ => Rgb::ZERO,
+        }
     }
 
     /// The reconstructed (smooth) radiance leaving side `side` of object `obj` at `uv`:

@@ -16,9 +16,10 @@ use super::{CameraRig, Renderer};
 use crate::accel::{Accel, SceneHit};
 use crate::geometry::{offset_origin, Ray};
 use crate::imaging::Image;
+use crate::lights::Lights;
 use crate::material::{fresnel_dielectric, reflect, refract, Material, TransportMode};
 use crate::radiosity::Snapshot;
-use crate::sampling::Rng;
+use crate::sampling::{power_heuristic, Rng};
 use crate::scene::{ObjectId, Scene};
 use crate::Rgb;
 use glam::{Vec2, Vec3};
@@ -33,6 +34,10 @@ pub struct FullParams {
     pub max_depth: u32,
     /// Samples of a glossy lobe at the first bounce (one at later bounces).
     pub glossy_samples: u32,
+    /// Light samples (shadow rays) at each hit on a surface with a non-delta lobe, when the
+    /// snapshot leaves the emitters' direct light to the renderer
+    /// ([`Snapshot::direct_at_render`]).
+    pub light_samples: u32,
     /// Branches whose throughput falls below this are dropped.
     pub min_throughput: f32,
     /// Seed of the glossy samples.
@@ -45,8 +50,26 @@ impl Default for FullParams {
             strata: 4,
             max_depth: 8,
             glossy_samples: 4,
+            light_samples: 1,
             min_throughput: 1e-3,
             seed: 0,
+        }
+    }
+}
+
+/// Light samples per shading point at each rung of the quality ladder
+/// ([`crate::radiosity::Quality::ladder`]): more where the solution's own error is small
+/// enough for the light samples' noise to show (on the Cornell box at `high`, one sample
+/// left the relMSE 15% above the radiosity's own direct light, four matched it).
+const LIGHT_SAMPLES: [u32; 7] = [1, 1, 1, 1, 2, 4, 8];
+
+impl FullParams {
+    /// The settings that go with rung `rung` of the quality ladder (the presets are rungs
+    /// 1, 3 and 5, [`crate::radiosity::Quality::rung`]).
+    pub fn for_rung(rung: usize) -> Self {
+        FullParams {
+            light_samples: LIGHT_SAMPLES[rung.min(LIGHT_SAMPLES.len() - 1)],
+            ..Default::default()
         }
     }
 }
@@ -62,6 +85,9 @@ pub struct FullStats {
     pub eye_rays: u64,
     /// Rays along specular paths.
     pub secondary_rays: u64,
+    /// Shadow rays towards the emitters (when the snapshot leaves the direct light to the
+    /// renderer).
+    pub shadow_rays: u64,
     /// Non-finite samples dropped (should stay 0).
     pub dropped: u64,
 }
@@ -73,6 +99,7 @@ impl FullStats {
             pixels_traced: self.pixels_traced + o.pixels_traced,
             eye_rays: self.eye_rays + o.eye_rays,
             secondary_rays: self.secondary_rays + o.secondary_rays,
+            shadow_rays: self.shadow_rays + o.shadow_rays,
             dropped: self.dropped + o.dropped,
         }
     }
@@ -102,12 +129,7 @@ impl Renderer for Final<'_> {
 
     fn render(&self, scene: &Scene, accel: &Accel, rig: &CameraRig) -> (Image, FullStats) {
         let (snapshot, params) = (self.snapshot, self.params);
-        let tracer = PathTracer {
-            scene,
-            accel,
-            snapshot,
-            params,
-        };
+        let tracer = PathTracer::new(scene, accel, snapshot, params);
         super::par_rows(rig, |x, y, st| tracer.pixel(rig, x, y, st), FullStats::add)
     }
 }
@@ -126,6 +148,11 @@ pub struct FirstHit {
     /// The colour depends on the view (the surface has specular, glossy or transmissive
     /// lobes): a new snapshot or a camera move needs a new ray, not a lookup.
     pub view_dependent: bool,
+    /// The part of a diffuse point's colour that no snapshot holds (its emission and the
+    /// emitters' direct light, when the snapshot leaves those to the renderer,
+    /// [`Snapshot::direct_at_render`]): a new snapshot's colour there is this plus
+    /// [`Snapshot::smooth_indirect`]. Zero otherwise.
+    pub direct: Rgb,
 }
 
 /// Shades single eye rays as the final render does, for callers that keep the result (the
@@ -143,12 +170,7 @@ impl<'a> Shader<'a> {
         params: FullParams,
     ) -> Self {
         Shader {
-            tracer: PathTracer {
-                scene,
-                accel,
-                snapshot,
-                params,
-            },
+            tracer: PathTracer::new(scene, accel, snapshot, params),
         }
     }
 
@@ -159,19 +181,30 @@ impl<'a> Shader<'a> {
         let Some(hit) = t.accel.intersect(&ray, f32::INFINITY) else {
             return (Rgb::ZERO, None);
         };
-        let c = t.shade_hit(&ray, &hit, 0, Rgb::ONE, rng, st);
+        let c = t.shade_hit(&ray, &hit, 0, Rgb::ONE, Arrival::Eye, rng, st);
         let c = if c.is_finite() {
             c
         } else {
             st.dropped += 1;
             Rgb::ZERO
         };
+        let side = (hit.hit.normal.dot(ray.dir) > 0.0) as u8;
+        let view_dependent = t.scene.material_of(hit.object).is_non_diffuse();
+        let direct = if t.lights.is_some() && !view_dependent {
+            let own = t
+                .snapshot
+                .smooth_indirect(hit.object, side as usize, hit.hit.uv);
+            (c - own).max(Rgb::ZERO)
+        } else {
+            Rgb::ZERO
+        };
         let first = FirstHit {
             point: hit.hit.point,
             object: hit.object,
             uv: hit.hit.uv,
-            side: (hit.hit.normal.dot(ray.dir) > 0.0) as u8,
-            view_dependent: t.scene.material_of(hit.object).is_non_diffuse(),
+            side,
+            view_dependent,
+            direct,
         };
         (c, Some(first))
     }
@@ -182,9 +215,36 @@ struct PathTracer<'a> {
     accel: &'a Accel,
     snapshot: &'a Snapshot,
     params: FullParams,
+    /// The emitters, when the snapshot leaves their direct light to the renderer
+    /// ([`Snapshot::direct_at_render`]).
+    lights: Option<Lights>,
 }
 
-impl PathTracer<'_> {
+/// How a ray reached the surface it shades: whether emission found there is also found by
+/// sampling the emitters (then the two estimates are weighted against each other).
+#[derive(Clone, Copy, Debug)]
+enum Arrival {
+    /// From the eye or a delta lobe: no light sample could have found this point.
+    Eye,
+    /// By one of `n` samples of a rough lobe of solid-angle density `pdf`.
+    Rough { pdf: f32, n: u32 },
+}
+
+impl<'a> PathTracer<'a> {
+    fn new(scene: &'a Scene, accel: &'a Accel, snapshot: &'a Snapshot, params: FullParams) -> Self {
+        let lights = snapshot
+            .direct_at_render()
+            .then(|| Lights::new(scene))
+            .filter(|l| !l.is_empty());
+        PathTracer {
+            scene,
+            accel,
+            snapshot,
+            params,
+            lights,
+        }
+    }
+
     fn pixel(&self, rig: &CameraRig, x: u32, y: u32, st: &mut FullStats) -> Rgb {
         let k = self.params.strata.max(1);
         let index = y as u64 * rig.width as u64 + x as u64;
@@ -195,7 +255,7 @@ impl PathTracer<'_> {
             for i in 0..k {
                 let p = super::stratum(x, y, i, j, k);
                 st.eye_rays += 1;
-                let c = self.radiance(rig.ray(p), 0, Rgb::ONE, &mut rng, st);
+                let c = self.radiance(rig.ray(p), 0, Rgb::ONE, Arrival::Eye, &mut rng, st);
                 if c.is_finite() {
                     sum += c;
                 } else {
@@ -212,20 +272,30 @@ impl PathTracer<'_> {
 
     /// Radiance arriving along `ray`; `depth` specular bounces so far, `thr` the path's
     /// throughput (to drop faint branches).
-    fn radiance(&self, ray: Ray, depth: u32, thr: Rgb, rng: &mut Rng, st: &mut FullStats) -> Rgb {
+    fn radiance(
+        &self,
+        ray: Ray,
+        depth: u32,
+        thr: Rgb,
+        arrival: Arrival,
+        rng: &mut Rng,
+        st: &mut FullStats,
+    ) -> Rgb {
         match self.accel.intersect(&ray, f32::INFINITY) {
-            Some(hit) => self.shade_hit(&ray, &hit, depth, thr, rng, st),
+            Some(hit) => self.shade_hit(&ray, &hit, depth, thr, arrival, rng, st),
             None => Rgb::ZERO,
         }
     }
 
-    /// Radiance leaving `hit` back along `ray`.
+    /// Radiance leaving `hit` back along `ray`, which reached it as `arrival` says.
+    #[allow(clippy::too_many_arguments)]
     fn shade_hit(
         &self,
         ray: &Ray,
         hit: &SceneHit,
         depth: u32,
         thr: Rgb,
+        arrival: Arrival,
         rng: &mut Rng,
         st: &mut FullStats,
     ) -> Rgb {
@@ -233,33 +303,61 @@ impl PathTracer<'_> {
         let wo = -ray.dir;
         let side = (h.normal.dot(wo) < 0.0) as usize;
         let mat = self.scene.material_of(hit.object);
-        // Emission and diffuse reflection: the radiosity solution's radiance.
-        let mut l = self.snapshot.smooth_radiance(hit.object, side, h.uv);
+        let rough = !mat.is_delta_only() && has_rough_lobe(mat);
+        // Rough-lobe samples taken here (at most one after the first bounce).
+        let n_rough = if depth == 0 {
+            self.params.glossy_samples.max(1)
+        } else {
+            1
+        };
+        let mut l = match &self.lights {
+            // Emission and diffuse reflection: the radiosity solution's radiance.
+            None => self.snapshot.smooth_radiance(hit.object, side, h.uv),
+            // The material's own emission, the snapshot's reflected light without the
+            // emitters' direct part, and that part from a light sample.
+            Some(lights) => {
+                let le = mat.emitted(h.normal, wo);
+                let w = match arrival {
+                    Arrival::Rough { pdf, n } if le != Rgb::ZERO => {
+                        let cos_l = h.normal.dot(wo).abs();
+                        let light_pdf = lights.pdf_area(self.scene, hit.object) * h.t * h.t / cos_l;
+                        power_heuristic(n as f32 * pdf, self.light_samples() as f32 * light_pdf)
+                    }
+                    _ => 1.0,
+                };
+                let mut l = le * w + self.snapshot.smooth_indirect(hit.object, side, h.uv);
+                if !mat.is_delta_only() {
+                    let k = self.light_samples();
+                    let mut d = Rgb::ZERO;
+                    for _ in 0..k {
+                        d += self.direct(lights, mat, &h, wo, rough.then_some(n_rough), rng, st);
+                    }
+                    l += d / k as f32;
+                }
+                l
+            }
+        };
         if !l.is_finite() {
             l = Rgb::ZERO;
         }
         if !mat.is_non_diffuse() || depth >= self.params.max_depth {
             return l;
         }
-        let follow = |wi: Vec3, w: Rgb, rng: &mut Rng, st: &mut FullStats| -> Rgb {
+        let follow = |wi: Vec3, w: Rgb, arrival: Arrival, rng: &mut Rng, st: &mut FullStats| {
             let t = thr * w;
             if t.max_element() < self.params.min_throughput || !w.is_finite() {
                 return Rgb::ZERO;
             }
             st.secondary_rays += 1;
             let next = Ray::new(offset_origin(h.point, h.error, h.normal, wi), wi);
-            w * self.radiance(next, depth + 1, t, rng, st)
+            w * self.radiance(next, depth + 1, t, arrival, rng, st)
         };
         let (branches, n) = delta_branches(mat, h.normal, wo);
         for &(wi, w) in &branches[..n] {
-            l += follow(wi, w, rng, st);
+            l += follow(wi, w, Arrival::Eye, rng, st);
         }
-        if !mat.is_delta_only() && has_rough_lobe(mat) {
-            let n = if depth == 0 {
-                self.params.glossy_samples.max(1)
-            } else {
-                1
-            };
+        if rough {
+            let n = n_rough;
             let mut acc = Rgb::ZERO;
             for _ in 0..n {
                 let Some(s) = mat.sample_non_diffuse(
@@ -273,12 +371,74 @@ impl PathTracer<'_> {
                 };
                 // Delta lobes are enumerated above; their samples count zero here.
                 if !s.delta {
-                    acc += follow(s.wi, s.weight, rng, st);
+                    let arrival = Arrival::Rough { pdf: s.pdf, n };
+                    acc += follow(s.wi, s.weight, arrival, rng, st);
                 }
             }
             l += acc / n as f32;
         }
         l
+    }
+}
+
+impl PathTracer<'_> {
+    /// Light samples per shading point (at least one).
+    fn light_samples(&self) -> u32 {
+        self.params.light_samples.max(1)
+    }
+
+    /// The emitters' direct light reflected at `h` towards `wo`, from one of
+    /// [`FullParams::light_samples`] light samples: the diffuse lobe's part in full, the
+    /// rough lobes' part weighted (power heuristic, counts included) against the `n_rough`
+    /// samples those lobes take here, which find the emitters too.
+    #[allow(clippy::too_many_arguments)]
+    fn direct(
+        &self,
+        lights: &Lights,
+        mat: &Material,
+        h: &crate::geometry::Hit,
+        wo: Vec3,
+        n_rough: Option<u32>,
+        rng: &mut Rng,
+        st: &mut FullStats,
+    ) -> Rgb {
+        let ls = lights.sample(self.scene, rng.next_f32(), rng.next_vec2());
+        let y = ls.point;
+        let d = y.point - h.point;
+        let dist2 = d.length_squared();
+        if dist2 <= 0.0 || !dist2.is_finite() {
+            return Rgb::ZERO;
+        }
+        let wi = d / dist2.sqrt();
+        let le = self.scene.material_of(ls.object).emitted(y.normal, -wi);
+        let cos_l = y.normal.dot(wi).abs();
+        if le == Rgb::ZERO || cos_l <= 0.0 {
+            return Rgb::ZERO;
+        }
+        let light_pdf = ls.pdf_area * dist2 / cos_l;
+        let f_all = mat.eval(h.normal, wo, wi, TransportMode::Radiance);
+        let f = match n_rough {
+            None => f_all,
+            Some(n) => {
+                let (f_rough, pdf) = (
+                    mat.eval_non_diffuse(h.normal, wo, wi, TransportMode::Radiance),
+                    mat.pdf_non_diffuse(h.normal, wo, wi),
+                );
+                let k = self.light_samples() as f32;
+                (f_all - f_rough) + f_rough * power_heuristic(k * light_pdf, n as f32 * pdf)
+            }
+        };
+        if f.max_element() <= 0.0 {
+            return Rgb::ZERO;
+        }
+        st.shadow_rays += 1;
+        if self
+            .accel
+            .occluded(h.point, h.error, h.normal, y.point, y.error, y.normal)
+        {
+            return Rgb::ZERO;
+        }
+        f * le * (h.normal.dot(wi).abs() / light_pdf)
     }
 }
 

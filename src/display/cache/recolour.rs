@@ -4,9 +4,14 @@
 //! older snapshot). Reads the points' first hits and pixels; writes their looks (colour,
 //! stamp, birth) and, for the view-dependent points it ages, the birth index.
 //!
+//! When the snapshots leave the emitters' direct light to the renderer, a diffuse point
+//! keeps the part it was shaded with ([`FirstHit::direct`]) and takes the rest from each new
+//! snapshot: the light sample's noise stays the point's own, and no ray is cast.
+//!
 //! Invariants: a snapshot reaches every point on the image within [`RECOLOUR_FRAMES`] frames
 //! of its coming or of the point's showing (twice that after an eviction moved it); a
-//! recoloured diffuse point's colour is the snapshot's lookup at its first hit, black where
+//! recoloured diffuse point's colour is the snapshot's lookup at its first hit (plus its own
+//! direct part), black where
 //! that is not finite, so every stored colour is finite; a view-dependent point is never
 //! recoloured by lookup, only aged (moved back to half of [`MAX_AGE`]) to be sampled again
 //! soon, and the birth index follows it.
@@ -102,7 +107,12 @@ pub(super) fn recolour(
                 } else {
                     // Black where the lookup is not finite, as the shader does: every
                     // stored colour is finite (the hole filling's 3x3 mean relies on it).
-                    let c = snap.smooth_radiance(hit.object, hit.side as usize, hit.uv);
+                    let (o, side, uv) = (hit.object, hit.side as usize, hit.uv);
+                    let c = if snap.direct_at_render() {
+                        hit.direct + snap.smooth_indirect(o, side, uv)
+                    } else {
+                        snap.smooth_radiance(o, side, uv)
+                    };
                     l.color = if c.is_finite() { c } else { Rgb::ZERO };
                     n += 1;
                 }

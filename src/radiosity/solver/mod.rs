@@ -50,6 +50,7 @@
 //! [`crate::sched::yield_point`], which yields the core now and then when the solver
 //! runs behind an interactive display, and does nothing otherwise.
 
+mod direct;
 mod gather;
 mod irradiance;
 mod params;
@@ -58,7 +59,7 @@ mod pushpull;
 mod refine;
 mod stats;
 
-pub use params::{Quality, SolverParams};
+pub use params::{DirectLight, Quality, SolverParams, SMALL_EMITTERS};
 pub use stats::{Energy, LinkCounts, PhaseTimes, SolveStats};
 
 use self::irradiance::{Directional, Linear};
@@ -412,11 +413,17 @@ impl<'a> Solver<'a> {
     /// An immutable copy of the current solution for display threads; bumps the epoch.
     pub fn snapshot(&mut self) -> Snapshot {
         self.epoch += 1;
+        let reflected = self
+            .params
+            .direct
+            .at_render(self.scene)
+            .then(|| self.reflected_indirect());
         Snapshot::from_solution(
             self.epoch,
             self.scene,
             &self.h,
             &self.b,
+            reflected.as_deref(),
             self.params.smoothing,
         )
     }

@@ -48,6 +48,97 @@ pub struct SolverParams {
     pub smoothing: u32,
     /// Seed of the visibility rays and particles.
     pub seed: u64,
+    /// Where the emitters' direct light is computed: in the radiosity, or by the final
+    /// renderers with shadow rays (then the snapshots also carry the reflected light without
+    /// it, see [`DirectLight`]).
+    pub direct: DirectLight,
+}
+
+/// Where the direct light of the emitters (one bounce, emitter to diffuse surface) is
+/// computed.
+///
+/// The hierarchy represents light at the size of its elements: a small object's shadow, a
+/// contact shadow or the edge of a wall is as sharp as the elements there, and an element
+/// that straddles a wall takes light from both sides. Direct light from small emitters is
+/// what those errors are made of, and a shadow ray per eye sample computes it exactly at
+/// each pixel. Emitters that cover much of the scene (a glowing ceiling, a furnace) light
+/// smoothly and are sampled poorly by shadow rays; there the radiosity is better.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DirectLight {
+    /// [`DirectLight::Render`] when the emitters' total area is at most
+    /// [`SMALL_EMITTERS`] of the scene's surface area, else [`DirectLight::Radiosity`].
+    #[default]
+    Auto,
+    /// All light in the radiosity (the paper's method).
+    Radiosity,
+    /// The final renderers sample the emitters; the snapshots carry the rest.
+    Render,
+}
+
+/// The share of the scene's surface area the emitters may cover for
+/// [`DirectLight::Auto`] to sample them at render time.
+pub const SMALL_EMITTERS: f64 = 0.05;
+
+impl DirectLight {
+    /// Every choice, as the command line lists them.
+    pub const ALL: [DirectLight; 3] = [
+        DirectLight::Auto,
+        DirectLight::Radiosity,
+        DirectLight::Render,
+    ];
+
+    /// The choice's name, as it is parsed and printed.
+    pub const fn name(self) -> &'static str {
+        match self {
+            DirectLight::Auto => "auto",
+            DirectLight::Radiosity => "radiosity",
+            DirectLight::Render => "render",
+        }
+    }
+
+    /// True when the renderers sample the emitters of `scene` themselves. A scene without
+    /// emitters has no direct light to sample.
+    pub fn at_render(self, scene: &Scene) -> bool {
+        let (mut emit, mut total) = (0.0f64, 0.0f64);
+        for o in &scene.objects {
+            let a = o.shape.area() as f64;
+            total += a;
+            if scene.materials[o.material.0 as usize].is_emissive() {
+                emit += a;
+            }
+        }
+        match self {
+            _ if emit <= 0.0 => false,
+            DirectLight::Radiosity => false,
+            DirectLight::Render => true,
+            DirectLight::Auto => emit <= SMALL_EMITTERS * total,
+        }
+    }
+}
+
+impl std::fmt::Display for DirectLight {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for DirectLight {
+    type Err = String;
+
+    /// A choice by its name; the error lists the names.
+    fn from_str(s: &str) -> Result<Self, String> {
+        DirectLight::ALL
+            .into_iter()
+            .find(|q| q.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = DirectLight::ALL.iter().map(|q| q.name()).collect();
+                format!(
+                    "unknown direct-light choice {s:?}: one of {}",
+                    names.join(", ")
+                )
+            })
+    }
 }
 
 /// Named settings. Parsed from and printed as their lowercase names (`draft`, `default`,
@@ -76,8 +167,8 @@ impl Quality {
         }
     }
 
-    /// The preset's rung of [`LADDER`].
-    const fn rung(self) -> usize {
+    /// The preset's rung of the ladder ([`Quality::ladder`]).
+    pub const fn rung(self) -> usize {
         match self {
             Quality::Draft => 1,
             Quality::Default => 3,
@@ -133,14 +224,16 @@ impl std::str::FromStr for Quality {
 /// area, quadrature points per axis, visibility rays, phi_ct.
 type Rung = (f32, f64, usize, u32, f32);
 
-/// The ladder, coarse to fine; rungs 1, 3 and 5 are the presets.
-const LADDER: [Rung; 6] = [
+/// The ladder, coarse to fine; rungs 1, 3 and 5 are the presets. Rung 6, above `high`, is
+/// for when time is worth more error than `high` buys (a final frame, a long walk).
+const LADDER: [Rung; 7] = [
     (8e-3, 8e-3, 2, 4, 4e-5),
     (2e-3, 2e-3, 2, 4, 1e-5),
     (1e-3, 1e-3, 3, 8, 5e-6),
     (4e-4, 4e-4, 3, 8, 2e-6),
     (2e-4, 2e-4, 4, 16, 1e-6),
     (1e-4, 1e-4, 4, 16, 5e-7),
+    (4e-5, 4e-5, 4, 32, 2e-7),
 ];
 
 fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> SolverParams {
@@ -162,6 +255,7 @@ fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> Solv
         uneven_split: true,
         smoothing: 0,
         seed: 1,
+        direct: DirectLight::Auto,
     }
 }
 
@@ -190,7 +284,7 @@ mod tests {
             .collect();
         assert_eq!(
             names,
-            ["rung 0", "draft", "rung 2", "default", "rung 4", "high"]
+            ["rung 0", "draft", "rung 2", "default", "rung 4", "high", "rung 6"]
         );
     }
 }

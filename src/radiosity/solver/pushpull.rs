@@ -21,7 +21,7 @@ impl Solver<'_> {
     /// The push: every node's total irradiance (its own plus its ancestors', restricted to
     /// it) from the gathered parts, and each leaf's total per side, before the coverage
     /// scale.
-    fn push_down(
+    pub(super) fn push_down(
         &self,
         gathered: &[Linear],
         dir_gathered: &[Directional],
@@ -141,30 +141,49 @@ impl Solver<'_> {
             self.push_particles(&mut leaf);
         }
         (self.irr, self.dir_irr, self.leaf_irr) = (irr, dir_irr, leaf);
-        for i in (0..n).rev() {
+        let (mut b, mut moment, mut b1) = (
+            std::mem::take(&mut self.b),
+            std::mem::take(&mut self.moment),
+            std::mem::take(&mut self.b1),
+        );
+        let leaf_b = |i: usize, o: usize| {
+            let (e, rho, irr) = (self.emission[o], self.rho[o], self.leaf_irr[i]);
+            [e[0] + rho * irr[0], e[1] + rho * irr[1]]
+        };
+        self.pull(leaf_b, &mut b, &mut moment, &mut b1);
+        (self.b, self.moment, self.b1) = (b, moment, b1);
+    }
+
+    /// The pull (backward over the arena: children first): every leaf's radiosity per side
+    /// from `leaf_b(node, object)`, every inner element's the area-weighted mean of its
+    /// children's, every cluster's isotropic value and directional slope (`b1`) from its
+    /// children's moments. Writes all three arrays in full.
+    pub(super) fn pull(
+        &self,
+        leaf_b: impl Fn(usize, usize) -> [Rgb; 2],
+        b: &mut [[Rgb; 2]],
+        moment: &mut [[Rgb; 3]],
+        b1: &mut [[Rgb; 3]],
+    ) {
+        for i in (0..self.h.len()).rev() {
             let node = &self.h.nodes()[i];
-            let (b, m) = match node.kind {
+            let (bi, m) = match node.kind {
                 Kind::Element { object, .. } if node.is_leaf() => {
-                    let (e, rho) = (
-                        self.emission[object.0 as usize],
-                        self.rho[object.0 as usize],
-                    );
-                    let irr = self.leaf_irr[i];
-                    let b = [e[0] + rho * irr[0], e[1] + rho * irr[1]];
+                    let bl = leaf_b(i, object.0 as usize);
                     let cs = self.csides[object.0 as usize];
-                    let net =
-                        if cs[0] { b[0] } else { Rgb::ZERO } - if cs[1] { b[1] } else { Rgb::ZERO };
+                    let net = if cs[0] { bl[0] } else { Rgb::ZERO }
+                        - if cs[1] { bl[1] } else { Rgb::ZERO };
                     let an = self.normal[i] * node.area;
-                    (b, [net * an.x, net * an.y, net * an.z])
+                    (bl, [net * an.x, net * an.y, net * an.z])
                 }
                 Kind::Element { .. } => {
                     let mut acc = [Rgb::ZERO; 2];
                     let mut m = [Rgb::ZERO; 3];
                     for c in node.children() {
-                        let (a, bc) = (self.h.node(c).area, self.b[c.index()]);
+                        let (a, bc) = (self.h.node(c).area, b[c.index()]);
                         acc[0] += bc[0] * a;
                         acc[1] += bc[1] * a;
-                        for (mk, ck) in m.iter_mut().zip(&self.moment[c.index()]) {
+                        for (mk, ck) in m.iter_mut().zip(&moment[c.index()]) {
                             *mk += *ck;
                         }
                     }
@@ -175,7 +194,7 @@ impl Solver<'_> {
                     let mut m = [Rgb::ZERO; 3];
                     for c in node.children() {
                         let child = self.h.node(c);
-                        let bc = self.b[c.index()];
+                        let bc = b[c.index()];
                         acc += match child.kind {
                             Kind::Cluster => bc[0] * child.cluster_area,
                             Kind::Element { object, .. } => {
@@ -185,19 +204,19 @@ impl Solver<'_> {
                                     * child.area
                             }
                         };
-                        for (mk, ck) in m.iter_mut().zip(&self.moment[c.index()]) {
+                        for (mk, ck) in m.iter_mut().zip(&moment[c.index()]) {
                             *mk += *ck;
                         }
                     }
                     // First-order exitance by direction (see `Directional`): each surface
                     // sends A (B_f - B_b) n / 2 more towards its front than on average.
                     let ca = node.cluster_area;
-                    self.b1[i] = m.map(|v| v * (2.0 / ca));
+                    b1[i] = m.map(|v| v * (2.0 / ca));
                     ([acc / ca, Rgb::ZERO], m)
                 }
             };
-            self.b[i] = b;
-            self.moment[i] = m;
+            b[i] = bi;
+            moment[i] = m;
         }
     }
 }
