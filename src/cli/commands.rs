@@ -1,10 +1,12 @@
 //! What each subcommand does.
 use super::args::{Cli, Command, DisplayArgs, ReferenceArgs, SolverArgs};
+use super::output::{flush_stdout, out, outln, thread_count, Outputs};
 use anyhow::{bail, Context, Result};
 use radcast::accel::Accel;
 use radcast::display::{self, DisplayOptions};
 use radcast::imaging::{
-    check_output_path, compare, compare_where, plot, read_image, write_image, Image,
+    check_output_path, check_reference, compare, compare_where, plot, read_image, write_atomic,
+    write_image, write_png8, Image,
 };
 use radcast::radiosity::{Quality, SolveStats, Solver, SolverParams};
 use radcast::render::composite::{diffuse_pixels, Composite};
@@ -23,13 +25,19 @@ use std::time::Instant;
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
-    if cli.threads == Some(0) {
-        bail!("--threads must be at least 1");
-    }
+    run_command(cli)?;
+    flush_stdout()
+}
+
+fn run_command(cli: Cli) -> Result<()> {
+    let threads = cli
+        .threads
+        .map(|n| thread_count("--threads", n))
+        .transpose()?;
     // Named, as are the solver and display threads, so that a profile tells them apart
     // (`perf report --sort comm`). Without --threads, rayon's default count (every core).
     rayon::ThreadPoolBuilder::new()
-        .num_threads(cli.threads.unwrap_or(0))
+        .num_threads(threads.unwrap_or(0))
         .thread_name(|i| format!("pool-{i}"))
         .build_global()
         .context("setting up the thread pool")?;
@@ -103,6 +111,9 @@ pub fn run(cli: Cli) -> Result<()> {
             let opts = display_options(&sc, &display, deterministic, false)?;
             let params = solver_params(&sc, &solver)?;
             let path = camera_path.as_deref().map(CameraPath::read).transpose()?;
+            if let Some(p) = &path {
+                p.check_against(&sc.camera)?;
+            }
             super::stream::run(
                 &sc,
                 params,
@@ -166,13 +177,13 @@ fn display_options(
     } else {
         SolverPriority::Normal
     });
-    let display_threads = a.display_threads.unwrap_or(match priority {
-        SolverPriority::Low => display::cores(),
-        SolverPriority::Normal => 1,
-    });
-    if display_threads == 0 {
-        bail!("--display-threads must be at least 1");
-    }
+    let display_threads = match a.display_threads {
+        Some(n) => thread_count("--display-threads", n)?,
+        None => match priority {
+            SolverPriority::Low => display::cores(),
+            SolverPriority::Normal => 1,
+        },
+    };
     Ok(DisplayOptions {
         size: image_size(scene, a.width, a.height)?,
         budget: a.budget,
@@ -302,15 +313,15 @@ fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
             "mgf_warnings": mgf_report.as_ref().map(|r| &r.warnings),
             "camera_toml": radcast::scene::toml::camera_block(&scene.camera),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!("scene      {}", path.display());
-    println!("objects    {}", scene.objects.len());
+    outln!("scene      {}", path.display());
+    outln!("objects    {}", scene.objects.len());
     for (k, n) in &by_shape {
-        println!("  {k:<9}{n}");
+        outln!("  {k:<9}{n}");
     }
-    println!("materials  {}", scene.materials.len());
+    outln!("materials  {}", scene.materials.len());
     for m in &scene.materials {
         let mut lobes = Vec::new();
         if m.diffuse.max_element() > 0.0 {
@@ -325,10 +336,10 @@ fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
         if m.is_emissive() {
             lobes.push(format!("emits {:?}", m.emission.to_array()));
         }
-        println!("  {:<20} {}", m.name, lobes.join(" + "));
+        outln!("  {:<20} {}", m.name, lobes.join(" + "));
     }
-    println!("emitters   {}", emitters.len());
-    println!(
+    outln!("emitters   {}", emitters.len());
+    outln!(
         "non-diffuse {}",
         if non_diffuse.is_empty() {
             "none".to_string()
@@ -336,13 +347,13 @@ fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
             non_diffuse.join(", ")
         }
     );
-    println!("area       {area:.6}");
-    println!(
+    outln!("area       {area:.6}");
+    outln!(
         "bounds     {:?} .. {:?}",
         b.min.to_array(),
         b.max.to_array()
     );
-    println!(
+    outln!(
         "camera     eye {:?} target {:?} vfov {} {}x{}",
         scene.camera.eye.to_array(),
         scene.camera.target.to_array(),
@@ -351,7 +362,7 @@ fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
         scene.camera.height
     );
     if let Some(m) = mgf_report.as_ref().map(|r| r.stats) {
-        println!(
+        outln!(
             "mgf        f {} fh {} sph {} cyl {} cone {} ring {} torus {} prism {} i {} ies {} \
              unknown {} skipped {}",
             m.faces,
@@ -370,20 +381,20 @@ fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
     }
     match &mgf_report {
         Some(r) if r.warnings.total() > 0 => {
-            println!(
+            outln!(
                 "warnings   {} ({})",
                 r.warnings.total(),
                 r.warnings.counts()
             )
         }
-        Some(_) => println!("warnings   0"),
-        None => println!("warnings   {}", scene.warnings.len()),
+        Some(_) => outln!("warnings   0"),
+        None => outln!("warnings   {}", scene.warnings.len()),
     }
     if mgf_report.is_some() {
         // The camera radcast chose for the MGF file, to paste into a TOML scene.
-        print!("{}", radcast::scene::toml::camera_block(&scene.camera));
+        out!("{}", radcast::scene::toml::camera_block(&scene.camera));
     }
-    println!("loaded in  {load_s:.3} s");
+    outln!("loaded in  {load_s:.3} s");
     Ok(())
 }
 
@@ -396,6 +407,11 @@ fn reference_cmd(ld: &Loader, a: &ReferenceArgs) -> Result<()> {
         bail!("--photons must be at least 1");
     }
     check_output_path(&a.output)?;
+    Outputs::default()
+        .file("-o", Some(&a.output))
+        .file("--stats", a.stats.as_deref())
+        .input(&a.scene)
+        .check()?;
     let scene = ld.load(&a.scene)?;
     let (w, h) = image_size(&scene, a.width, a.height)?;
     let exposure = display_exposure(&scene, a.exposure)?;
@@ -488,8 +504,7 @@ fn reference_cmd(ld: &Loader, a: &ReferenceArgs) -> Result<()> {
             "rays_per_second": rates.1,
             "stats": stats,
         });
-        std::fs::write(sp, serde_json::to_string_pretty(&v)?)
-            .with_context(|| format!("writing {}", sp.display()))?;
+        write_json(sp, &v)?;
     }
     Ok(())
 }
@@ -620,19 +635,24 @@ fn solve_and_render<'a>(
     })
 }
 
-fn print_solve_stats(st: &SolveStats) {
+fn print_solve_stats(st: &SolveStats) -> Result<()> {
     let l = &st.links;
-    println!("objects      {}", st.objects);
-    println!("clusters     {}", st.clusters);
-    println!(
+    outln!("objects      {}", st.objects);
+    outln!("clusters     {}", st.clusters);
+    outln!(
         "elements     {} ({} leaves, depth {})",
-        st.elements, st.leaves, st.max_depth
+        st.elements,
+        st.leaves,
+        st.max_depth
     );
-    println!(
+    outln!(
         "links        {} (cluster-cluster {}, cluster-surface {}, surface-surface {})",
-        l.total, l.cluster_cluster, l.cluster_surface, l.surface_surface
+        l.total,
+        l.cluster_cluster,
+        l.cluster_surface,
+        l.surface_surface
     );
-    println!(
+    outln!(
         "visibility   {} fully visible, {} partial (mean {:.1} blockers); rays cast {}, saved {}",
         l.fully_visible,
         l.partially_visible,
@@ -640,7 +660,7 @@ fn print_solve_stats(st: &SolveStats) {
         st.visibility_rays,
         st.visibility_rays_saved
     );
-    println!(
+    outln!(
         "iterations   {} ({}, last change {:.2e})",
         st.iterations,
         if st.converged {
@@ -651,7 +671,7 @@ fn print_solve_stats(st: &SolveStats) {
         st.last_change
     );
     if let Some(p) = &st.particles {
-        println!(
+        outln!(
             "particles    {} emitted (surface-surface {}, cluster-surface {}, cluster-cluster {}) over {} links, {} held",
             p.emitted_surface_surface + p.emitted_cluster_surface + p.emitted_cluster_cluster,
             p.emitted_surface_surface,
@@ -660,31 +680,43 @@ fn print_solve_stats(st: &SolveStats) {
             p.links,
             p.held
         );
-        println!(
+        outln!(
             "             {} stored, {} absorbed, {} escaped, {} blocked, {} capped; {} elements created",
             p.stored, p.absorbed, p.escaped, p.blocked, p.capped, p.elements_created
         );
-        println!(
+        outln!(
             "             power arriving {:.4e} W (links {:.4e}), stored {:.4e}, escaped {:.4e}",
-            p.power_arriving, p.power_arriving_links, p.power_stored, p.power_escaped
+            p.power_arriving,
+            p.power_arriving_links,
+            p.power_stored,
+            p.power_escaped
         );
     }
     let t = &st.time;
-    println!(
+    outln!(
         "time         {:.3} s: build {:.3}, refine {:.3}, form factors {:.3}, gather {:.3}, particles {:.3}, push-pull {:.3}",
         t.total, t.build, t.refine, t.form_factors, t.gather, t.particles, t.push_pull
     );
     let e = &st.energy;
-    println!(
+    outln!(
         "energy       emitted {:.6e} W, absorbed {:.6e}, escaped {:.6e} (balance error {:.2e})",
-        e.emitted, e.absorbed, e.escaped, e.balance_error
+        e.emitted,
+        e.absorbed,
+        e.escaped,
+        e.balance_error
     );
-    println!("memory       {:.1} MB", st.memory_bytes as f64 / 1e6);
+    outln!("memory       {:.1} MB", st.memory_bytes as f64 / 1e6);
+    Ok(())
 }
 
+/// Writes `v` as pretty JSON to `path`, atomically.
 fn write_json(path: &Path, v: &serde_json::Value) -> Result<()> {
-    std::fs::write(path, serde_json::to_string_pretty(v)?)
-        .with_context(|| format!("writing {}", path.display()))
+    let text = serde_json::to_string_pretty(v)?;
+    write_atomic(path, |f| {
+        use std::io::Write as _;
+        f.write_all(text.as_bytes())
+    })
+    .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The `--stats` record of a solve (and of the render that used it, with its timings).
@@ -710,11 +742,15 @@ fn solve_json(
 }
 
 fn solve_cmd(ld: &Loader, path: &Path, args: &SolverArgs, stats_path: Option<&Path>) -> Result<()> {
+    Outputs::default()
+        .file("--stats", stats_path)
+        .input(path)
+        .check()?;
     let scene = ld.load(path)?;
     let params = solver_params(&scene, args)?;
     let solver = run_solver(&scene, params)?;
     let st = solver.stats();
-    print_solve_stats(st);
+    print_solve_stats(st)?;
     if let Some(sp) = stats_path {
         write_json(sp, &solve_json(path, args, params, st, None))?;
     }
@@ -737,12 +773,18 @@ fn render_cmd(
         bail!("--strata must be between 1 and 16 (got {strata})");
     }
     check_output_path(output)?;
+    Outputs::default()
+        .file("-o", Some(output))
+        .file("--stats", stats_path)
+        .input(path)
+        .check()?;
     let scene = ld.load(path)?;
     let (w, h) = image_size(&scene, size.0, size.1)?;
     let exposure = display_exposure(&scene, exposure)?;
     let params = solver_params(&scene, args)?;
     let accel = Accel::build(&scene);
     let r = solve_and_render(&scene, &accel, params, flat_only, strata, (w, h), false)?;
+    warn_unconverged("render", r.solver.stats());
     write_image(&r.image, output, exposure)?;
     let kind = if flat_only { "flat" } else { "final" };
     let traced = r.full.map_or(String::new(), |f| {
@@ -773,6 +815,17 @@ fn render_cmd(
         write_json(sp, &v)?;
     }
     Ok(())
+}
+
+/// Says on stderr when the solution a command shows did not converge (the solver stopped
+/// at its iteration cap): the image is of that solution.
+fn warn_unconverged(who: &str, st: &SolveStats) {
+    if !st.converged {
+        eprintln!(
+            "radcast: warning: {who}: the solution did not converge in {} iterations (last change {:.2e}): the image shows it unconverged (raise --max-iterations)",
+            st.iterations, st.last_change
+        );
+    }
 }
 
 /// One row of `bench-error`.
@@ -806,18 +859,23 @@ fn bench_error_cmd(
     if let Some(p) = plot_path {
         check_output_path(p)?;
     }
+    Outputs::default()
+        .file("--csv", csv)
+        .file("--plot", plot_path)
+        .dir("--images", images)
+        .input(path)
+        .input(reference)
+        .check()?;
     let scene = ld.load(path)?;
     let refimg = read_image(reference)?;
+    check_reference(&refimg).map_err(|e| anyhow::anyhow!("{}: {e}", reference.display()))?;
     let size = (refimg.width, refimg.height);
-    if let Some(dir) = images {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
     let accel = Accel::build(&scene);
     let rig = CameraRig::new(&scene.camera, size.0, size.1);
     let diffuse = diffuse_pixels(&scene, &accel, &rig);
     let mut rows = Vec::new();
-    println!("| method | setting | seconds | relMSE | RMSE | relMSE, diffuse pixels |");
-    println!("|---|---|---|---|---|---|");
+    outln!("| method | setting | seconds | relMSE | RMSE | relMSE, diffuse pixels |");
+    outln!("|---|---|---|---|---|---|");
     // Measures an image against the reference and prints its row.
     let record = |method: &str, setting: String, seconds: f64, img: &Image| -> Result<ErrorRow> {
         let c = compare(&refimg, img).context("image sizes differ")?;
@@ -830,9 +888,14 @@ fn bench_error_cmd(
             rmse: c.rmse,
             diffuse_rel_mse: d,
         };
-        println!(
+        outln!(
             "| {} | {} | {:.3} | {:.3e} | {:.3e} | {:.3e} |",
-            r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.diffuse_rel_mse
+            r.method,
+            r.setting,
+            r.seconds,
+            r.rel_mse,
+            r.rmse,
+            r.diffuse_rel_mse
         );
         Ok(r)
     };
@@ -878,7 +941,11 @@ fn bench_error_cmd(
                 r.method, r.setting, r.seconds, r.rel_mse, r.rmse, r.diffuse_rel_mse
             );
         }
-        std::fs::write(p, out).with_context(|| format!("writing {}", p.display()))?;
+        write_atomic(p, |f| {
+            use std::io::Write as _;
+            f.write_all(out.as_bytes())
+        })
+        .with_context(|| format!("writing {}", p.display()))?;
     }
     if let Some(p) = plot_path {
         let series =
@@ -919,15 +986,24 @@ fn bench_error_cmd(
             "seconds",
             "relmse",
         );
-        img.save(p)
-            .with_context(|| format!("writing {}", p.display()))?;
+        write_png8(&img, p)?;
     }
     Ok(())
 }
 
 fn compare_cmd(reference: &Path, test: &Path, as_json: bool) -> Result<()> {
     let r = read_image(reference)?;
+    check_reference(&r).map_err(|e| anyhow::anyhow!("{}: {e}", reference.display()))?;
     let t = read_image(test)?;
+    if let Some(i) = t.pixels.iter().position(|p| !p.is_finite()) {
+        bail!(
+            "{}: pixel ({}, {}) is {}: the comparison would be NaN",
+            test.display(),
+            i % t.width.max(1) as usize,
+            i / t.width.max(1) as usize,
+            t.pixels[i]
+        );
+    }
     let Some(c) = compare(&r, &t) else {
         bail!(
             "image sizes differ: {} is {}x{}, {} is {}x{}",
@@ -940,13 +1016,15 @@ fn compare_cmd(reference: &Path, test: &Path, as_json: bool) -> Result<()> {
         );
     };
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&c)?);
+        outln!("{}", serde_json::to_string_pretty(&c)?);
     } else {
-        println!("rmse       {:.6}", c.rmse);
-        println!("relmse     {:.6}", c.rel_mse);
-        println!(
+        outln!("rmse       {:.6}", c.rmse);
+        outln!("relmse     {:.6}", c.rel_mse);
+        outln!(
             "mean ratio {:.4} {:.4} {:.4}",
-            c.mean_ratio[0], c.mean_ratio[1], c.mean_ratio[2]
+            c.mean_ratio[0],
+            c.mean_ratio[1],
+            c.mean_ratio[2]
         );
     }
     Ok(())

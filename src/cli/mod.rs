@@ -6,6 +6,7 @@
 
 mod args;
 mod commands;
+mod output;
 mod session;
 mod stream;
 #[cfg(feature = "window")]
@@ -13,10 +14,14 @@ mod view;
 
 use std::process::ExitCode;
 
-/// Entry point of the binary.
+/// Entry point of the binary. A reader of stdout that went away (`radcast info | head -1`)
+/// is normal use: the program ends quietly with status 0 (Rust ignores SIGPIPE, so the
+/// write fails with `BrokenPipe` and reaches here as an error). Any other error is one
+/// message and status 1.
 pub fn main() -> ExitCode {
     match commands::run(<args::Cli as clap::Parser>::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if output::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("radcast: error: {e:#}");
             ExitCode::FAILURE

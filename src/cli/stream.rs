@@ -8,7 +8,8 @@
 //! virtual clock of `--fps`, or stays at the scene's
 //! camera.
 
-use super::session::{check_stats_path, finish};
+use super::output::Outputs;
+use super::session::{finish, Records};
 use anyhow::{Context, Result};
 use radcast::display::{self, DisplayOptions};
 use radcast::imaging::{encode_srgb8, write_image, Image};
@@ -68,10 +69,11 @@ fn push_y4m(px: &[Rgb], exposure: f32, out: &mut Vec<u8>) {
 pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
     let (w, h) = a.display.size;
     let to_stdout = a.out == Path::new("-");
-    if !to_stdout {
-        std::fs::create_dir_all(a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    }
-    check_stats_path(a.stats.as_deref())?;
+    Outputs::default()
+        .dir("--out", (!to_stdout).then_some(a.out))
+        .file("--stats", a.stats.as_deref())
+        .check()?;
+    let mut records = Records::open(a.stats.as_deref())?;
     let exposure = scene.camera.exposure;
     let cam_at = |f: u32| {
         let t = f as f32 / a.fps;
@@ -81,7 +83,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
         };
         (t, CameraRig::new(&cam, w, h))
     };
-    let records = display::run(scene, params, &a.display, |d| {
+    let (stats, ended) = display::run(scene, params, &a.display, |d| {
         let mut stdout = std::io::stdout().lock();
         let mut bytes = Vec::new();
         if to_stdout && a.format == Format::Y4m {
@@ -92,6 +94,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
             let (t, rig) = cam_at(f);
             let (_, next) = cam_at(f + 1);
             let r = d.frame(&rig, &next, t)?.clone();
+            records.push(&r)?;
             if to_stdout {
                 match a.format {
                     Format::Rgb24 => {
@@ -99,9 +102,14 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
                     }
                     Format::Y4m => push_y4m(d.image(), exposure, &mut bytes),
                 }
-                stdout
-                    .write_all(&bytes)
-                    .context("writing frames to stdout")?;
+                match stdout.write_all(&bytes) {
+                    // The reader has gone (`| head -c`): the stream ends here, normally.
+                    Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                        eprintln!("stream: stdout closed after {f} frames: stopping");
+                        break;
+                    }
+                    r => r.context("writing frames to stdout")?,
+                }
                 bytes.clear();
             } else {
                 let img = Image {
@@ -121,7 +129,13 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
                 );
             }
         }
-        anyhow::Ok(d.records().to_vec())
+        if to_stdout {
+            match stdout.flush() {
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+                r => r.context("writing frames to stdout")?,
+            }
+        }
+        anyhow::Ok((d.stats().clone(), d.solver_outcome()))
     })?;
-    finish("stream", &a.display, &records, a.stats.as_deref())
+    finish("stream", &a.display, &stats, ended, records)
 }

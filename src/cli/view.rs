@@ -5,17 +5,19 @@
 //! runs the render cache and shows its image (or one of its stages). Everything it records
 //! uses the formats `stream` reads: camera paths (`t ex ey ez tx ty tz`) and PNG frames.
 
-use super::session::{check_stats_path, finish};
+use super::output::Outputs;
+use super::session::{finish, Records};
 use anyhow::{anyhow, Context, Result};
 use glam::Vec3;
 use minifb::{Key, KeyRepeat, ScaleMode, Window, WindowOptions};
 use radcast::display::cache::Stage;
 use radcast::display::{self, DisplayOptions};
-use radcast::imaging::{encode_srgb8, write_image, Image};
+use radcast::imaging::{encode_srgb8, write_atomic, write_image, Image};
 use radcast::radiosity::SolverParams;
 use radcast::render::CameraRig;
 use radcast::scene::camera_path::{CameraPath, Key as PathKey};
 use radcast::scene::{Camera, Scene};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -126,8 +128,11 @@ struct Take {
 /// Opens the window and runs until Esc, the window closing, or `--frames`.
 pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
     let (w, h) = a.display.size;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    check_stats_path(a.stats.as_deref())?;
+    Outputs::default()
+        .dir("--out", Some(&a.out))
+        .file("--stats", a.stats.as_deref())
+        .check()?;
+    let mut records = Records::open(a.stats.as_deref())?;
     let mut window = Window::new(
         "radcast",
         w as usize,
@@ -155,7 +160,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
     let mut stage = Stage::Final;
     let (mut shots, mut takes) = (0u32, 0u32);
     let mut take: Option<Take> = None;
-    let records = display::run(scene, params, &a.display, |d| {
+    let (stats, ended) = display::run(scene, params, &a.display, |d| {
         let mut f = 0u32;
         while window.is_open() && !window.is_key_down(Key::Escape) && a.frames.is_none_or(|n| f < n)
         {
@@ -207,6 +212,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
             let next = CameraRig::new(&next_cam, w, h);
             d.cache().stages = stage != Stage::Final;
             let r = d.frame(&rig, &next, (now - start).as_secs_f32())?.clone();
+            records.push(&r)?;
             let px = d.shown(stage);
             for (o, p) in buf.iter_mut().zip(px) {
                 let [r, g, b] = encode_srgb8(*p * exposure);
@@ -244,8 +250,9 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
             }
             if (now - last_title).as_secs_f32() > 0.25 || f == 0 {
                 last_title = now;
-                let recent = &d.records()[d.records().len().saturating_sub(30)..];
-                let ms = recent.iter().map(|r| r.display_ms).sum::<f64>() / recent.len() as f64;
+                let recent = d.recent();
+                let n = recent.len().max(1);
+                let ms = recent.map(|r| r.display_ms).sum::<f64>() / n as f64;
                 window.set_title(&format!(
                     "radcast - {ms:.1} ms/frame ({:.0} fps) - fresh {:.0}% - epoch {}{}{}",
                     1e3 / ms.max(1e-3),
@@ -265,9 +272,9 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
         if let Some(t) = take.take() {
             save_take(&a.out, &t)?;
         }
-        anyhow::Ok(d.records().to_vec())
+        anyhow::Ok((d.stats().clone(), d.solver_outcome()))
     })?;
-    finish("view", &a.display, &records, a.stats.as_deref())
+    finish("view", &a.display, &stats, ended, records)
 }
 
 fn take_dir(out: &Path, index: u32) -> PathBuf {
@@ -285,7 +292,8 @@ fn save_take(out: &Path, t: &Take) -> Result<()> {
             return Ok(());
         }
     };
-    std::fs::write(&p, path.to_text("radcast view camera path"))
+    let text = path.to_text("radcast view camera path");
+    write_atomic(&p, |f| f.write_all(text.as_bytes()))
         .with_context(|| format!("writing {}", p.display()))?;
     eprintln!(
         "view: saved {} ({} keyframes{})",

@@ -49,7 +49,7 @@ impl Pacer {
     }
 
     /// What the pacer takes as a frame's fixed cost: its time less its shading.
-    fn unshaded(display_ms: f64, shade_ms: f64) -> f64 {
+    pub(crate) fn unshaded(display_ms: f64, shade_ms: f64) -> f64 {
         (display_ms - shade_ms).max(0.0)
     }
 
@@ -89,7 +89,6 @@ impl Pacer {
 /// target was out of reach, and whether the other passes alone were over it. `None`
 /// without a target.
 pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
-    let target = pacer.target_ms?;
     let samples = median(records.iter().map(|r| r.cache.requested as f64).collect())?;
     let passes = median(
         records
@@ -102,6 +101,38 @@ pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
         .iter()
         .filter(|r| r.cache.requested <= floor)
         .count();
+    let f = PacingFigures {
+        samples,
+        passes,
+        at_floor,
+        frames: records.len(),
+    };
+    pacing_of(&f, pacer)
+}
+
+/// What [`pacing`] reads from a session's records, as a running summary keeps it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PacingFigures {
+    /// The median of the samples the frames requested.
+    pub samples: f64,
+    /// The median time (ms) of a frame's passes other than its shading.
+    pub passes: f64,
+    /// The frames that requested the pacer's floor or fewer.
+    pub at_floor: usize,
+    /// The frames.
+    pub frames: usize,
+}
+
+/// [`pacing`] from its figures.
+pub fn pacing_of(f: &PacingFigures, pacer: &Pacer) -> Option<String> {
+    let target = pacer.target_ms?;
+    let PacingFigures {
+        samples,
+        passes,
+        at_floor,
+        frames,
+    } = *f;
+    let floor = pacer.floor();
     let mut line = format!(
         "paced to {} ms: {samples:.0} sample{} a frame (median; {floor} to {}), {passes:.1} ms a frame without its shading",
         // The option is read as an f32: printed as one, 0.1 reads 0.1.
@@ -110,15 +141,14 @@ pub fn pacing(records: &[FrameRecord], pacer: &Pacer) -> Option<String> {
         pacer.max
     );
     // With a floor at the budget the pacer has no choice, and a frame at it says nothing.
-    if floor < pacer.max && 2 * at_floor > records.len() {
+    if floor < pacer.max && 2 * at_floor > frames {
         let why = if passes >= target {
             "the other passes alone take longer than the target"
         } else {
             "the other passes and the fewest samples take longer than the target"
         };
         line += &format!(
-            "; {at_floor} of {} frames at the fewest samples: {why} at this size on this machine (a smaller image or a longer --frame-ms leaves room for samples)",
-            records.len()
+            "; {at_floor} of {frames} frames at the fewest samples: {why} at this size on this machine (a smaller image or a longer --frame-ms leaves room for samples)"
         );
     }
     Some(line)

@@ -21,6 +21,7 @@
 
 use super::cache::{FrameStats, RenderCache, Stage};
 use super::pacer::Pacer;
+use super::stats::SessionStats;
 use crate::accel::Accel;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
 use crate::render::full::{FullParams, Shader};
@@ -98,6 +99,8 @@ pub enum SessionError {
 struct Published {
     /// The snapshot is of the converged solution: the last one.
     converged: bool,
+    /// The solver met its convergence test (false when it stopped at its iteration cap).
+    met: bool,
 }
 
 /// A running display: the render cache fed by a solver. Made by [`run`].
@@ -110,6 +113,8 @@ pub struct Display<'a> {
     news: Option<Receiver<Published>>,
     /// The solver has converged (in lockstep, or as its news said).
     converged: bool,
+    /// Whether the solver, once it has stopped, met its convergence test.
+    met: bool,
     /// The display's pool while the solver runs, and once it has converged.
     pool: rayon::ThreadPool,
     /// `None` when the first has every core already.
@@ -117,8 +122,14 @@ pub struct Display<'a> {
     cache: RenderCache,
     pacer: Pacer,
     prev: Option<CameraRig>,
-    records: Vec<FrameRecord>,
+    /// The session's statistics so far, in constant memory (the records are not kept).
+    stats: SessionStats,
+    /// The last [`RECENT`] records, newest last.
+    recent: std::collections::VecDeque<FrameRecord>,
 }
+
+/// Records a [`Display`] keeps (the window's title averages them).
+pub const RECENT: usize = 32;
 
 /// The machine's cores: the display's pool once the solver has converged, and the default
 /// pool of a display whose solver runs in the background.
@@ -175,7 +186,8 @@ pub fn run<R, E: From<SessionError>>(
                         let converged = solver.step();
                         slot.publish(Arc::new(solver.snapshot()));
                         // The display may have gone (its body returned): nothing to tell.
-                        let _ = tell.send(Published { converged });
+                        let met = solver.stats().converged;
+                        let _ = tell.send(Published { converged, met });
                         if converged || stop.load(Ordering::Relaxed) {
                             break;
                         }
@@ -191,12 +203,14 @@ pub fn run<R, E: From<SessionError>>(
             lockstep,
             news,
             converged: false,
+            met: false,
             pool,
             idle_pool,
             cache: RenderCache::new(w, h, opts.seed),
             pacer: Pacer::of_session(opts),
             prev: None,
-            records: Vec::new(),
+            stats: SessionStats::new(opts),
+            recent: std::collections::VecDeque::with_capacity(RECENT),
         };
         let out = body(&mut d);
         stop.store(true, Ordering::Relaxed);
@@ -211,7 +225,10 @@ impl Display<'_> {
         let Some(news) = &self.news else {
             return true;
         };
-        let mut got = |p: Published| self.converged |= p.converged;
+        let mut got = |p: Published| {
+            self.converged |= p.converged;
+            self.met |= p.met;
+        };
         if wait {
             match news.recv() {
                 Ok(p) => got(p),
@@ -240,6 +257,7 @@ impl Display<'_> {
         if let Some(s) = self.lockstep.as_mut() {
             if !self.converged {
                 self.converged = s.step();
+                self.met = s.stats().converged;
                 self.slot.publish(Arc::new(s.snapshot()));
             }
         }
@@ -269,18 +287,23 @@ impl Display<'_> {
             _ => &self.pool,
         };
         let st = pool.install(|| cache.frame(rig, next, &snapshot, &shader, budget, moving));
-        let frame = self.records.len() as u32;
+        let frame = self.stats.frames() as u32;
         let display_ms = t0.elapsed().as_secs_f64() * 1e3;
         self.pacer.update(display_ms, st.ms.shade, st.traced);
-        self.records.push(FrameRecord {
+        let r = FrameRecord {
             frame,
             time,
             display_ms,
             camera_changed,
             solving,
             cache: st,
-        });
-        Ok(&self.records[frame as usize])
+        };
+        self.stats.push(&r);
+        if self.recent.len() == RECENT {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(r);
+        Ok(&self.recent[self.recent.len() - 1])
     }
 
     /// Whether a frame can be shown without waiting: the solver has published its first
@@ -313,9 +336,22 @@ impl Display<'_> {
         self.cache.stage(stage).unwrap_or(self.cache.image())
     }
 
-    /// The records so far.
-    pub fn records(&self) -> &[FrameRecord] {
-        &self.records
+    /// How the solver ended, as far as the display has heard: `None` while it runs,
+    /// `Some(true)` once it converged, `Some(false)` when it stopped at its iteration cap
+    /// without converging (the frames show that unconverged solution).
+    pub fn solver_outcome(&self) -> Option<bool> {
+        self.converged.then_some(self.met)
+    }
+
+    /// The statistics of the frames so far (their records are not kept: a caller that
+    /// wants them all writes each [`Display::frame`] returns).
+    pub fn stats(&self) -> &SessionStats {
+        &self.stats
+    }
+
+    /// The last [`RECENT`] frames' records, oldest first.
+    pub fn recent(&self) -> impl ExactSizeIterator<Item = &FrameRecord> {
+        self.recent.iter()
     }
 }
 

@@ -1,7 +1,225 @@
-//! Reading and writing EXR and PNG files.
+//! Reading and writing files: EXR and PNG images, and the two helpers every file radcast
+//! reads or writes goes through.
+//!
+//! - [`AtomicFile`] and [`write_atomic`]: a file is written to a temporary file beside it,
+//!   flushed and synced, and renamed into place only when every write succeeded, so that a
+//!   failed write (a full disk, `ulimit -f`) is an error and leaves the old file as it was.
+//!   A path that names something other than a regular file (`/dev/stdout`, a pipe, a
+//!   device) is written in place, as the stream it is.
+//! - [`read_capped`]: input files are read only when they are regular files and at most
+//!   [`MAX_INPUT_BYTES`] long, so that `/dev/zero` or a runaway file is an error, not an
+//!   allocation failure.
 use super::{srgb_decode, srgb_encode, Image};
 use crate::Rgb;
-use std::path::Path;
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// The largest input file radcast reads (scene, MGF include, camera path, image): 256 MiB.
+pub const MAX_INPUT_BYTES: u64 = 256 << 20;
+
+/// Reads the file at `path` if it is a regular file (after symbolic links) of at most
+/// `cap` bytes. The error says which rule failed; callers add the file's name.
+pub fn read_capped(path: &Path, cap: u64) -> io::Result<Vec<u8>> {
+    use std::io::Read;
+    let f = File::open(path)?;
+    let meta = f.metadata()?;
+    if !meta.is_file() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    let too_big = || {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("larger than the limit of {} MiB", cap >> 20),
+        )
+    };
+    if meta.len() > cap {
+        return Err(too_big());
+    }
+    // The file may grow while it is read: never more than the cap.
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    f.take(cap + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > cap {
+        return Err(too_big());
+    }
+    Ok(bytes)
+}
+
+/// A file being written: a temporary file beside its path (a dot file named after it),
+/// renamed onto the path by [`AtomicFile::commit`]; dropped uncommitted, the temporary
+/// file is removed and the path is untouched. A path that exists and is not a regular
+/// file (after symbolic links) is opened and written in place instead.
+pub struct AtomicFile {
+    out: Option<BufWriter<File>>,
+    /// The temporary file and the path it becomes (`None` when written in place).
+    rename: Option<(PathBuf, PathBuf)>,
+}
+
+impl AtomicFile {
+    /// Starts writing `path` (its folder must exist). A symbolic link is followed: the
+    /// file it names is replaced, the link kept.
+    pub fn create(path: &Path) -> io::Result<Self> {
+        let path = &resolve_links(path)?;
+        let target = match std::fs::canonicalize(path) {
+            Ok(t) => {
+                if !std::fs::metadata(&t)?.is_file() {
+                    // A device, a pipe: a stream, written in place.
+                    let f = std::fs::OpenOptions::new().write(true).open(&t)?;
+                    return Ok(AtomicFile {
+                        out: Some(BufWriter::new(f)),
+                        rename: None,
+                    });
+                }
+                t
+            }
+            Err(e) if e.kind() == io::ErrorKind::NotFound => path.to_path_buf(),
+            Err(e) => return Err(e),
+        };
+        let name = target
+            .file_name()
+            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path names no file"))?;
+        let dir = target.parent().unwrap_or(Path::new(""));
+        static SERIAL: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let mut tmp_name = std::ffi::OsString::from(".");
+        tmp_name.push(name);
+        tmp_name.push(format!(".radcast-{}-{serial}.tmp", std::process::id()));
+        let tmp = dir.join(tmp_name);
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        // The new file keeps the old one's permissions.
+        if let Ok(m) = std::fs::metadata(&target) {
+            let _ = f.set_permissions(m.permissions());
+        }
+        Ok(AtomicFile {
+            out: Some(BufWriter::new(f)),
+            rename: Some((tmp, target)),
+        })
+    }
+
+    /// The writer; only [`AtomicFile::commit`], which consumes `self`, takes it.
+    fn out(&mut self) -> io::Result<&mut BufWriter<File>> {
+        self.out
+            .as_mut()
+            .ok_or_else(|| io::Error::other("the file was committed"))
+    }
+
+    /// Flushes, syncs and renames the file into place; on any error the temporary file is
+    /// removed and the old file is left as it was.
+    pub fn commit(mut self) -> io::Result<()> {
+        let out = self
+            .out
+            .take()
+            .ok_or_else(|| io::Error::other("committed twice"))?;
+        let file = out.into_inner().map_err(|e| e.into_error())?;
+        match self.rename.take() {
+            Some((tmp, target)) => {
+                let done = file.sync_all().and_then(|()| {
+                    drop(file);
+                    std::fs::rename(&tmp, &target)
+                });
+                if done.is_err() {
+                    let _ = std::fs::remove_file(&tmp);
+                }
+                done
+            }
+            None => Ok(()),
+        }
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.out()?.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
+        self.out()?.write_all(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.out()?.flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if let Some((tmp, _)) = self.rename.take() {
+            // Uncommitted: the write failed or was abandoned.
+            drop(self.out.take());
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+/// Writes `path` through `write` as an [`AtomicFile`]: the path holds the new contents
+/// only if every write and the commit succeeded, else the old file is left as it was.
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut AtomicFile) -> io::Result<()>,
+) -> io::Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    write(&mut f)?;
+    f.commit()
+}
+
+/// Checks before any work that a file can be written at `path`: its folder exists or can
+/// be created, a file can be made in it, and the path is not a folder.
+pub fn check_writable(path: &Path) -> io::Result<()> {
+    if path.is_dir() {
+        return Err(io::Error::new(io::ErrorKind::IsADirectory, "is a folder"));
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        // A device or a pipe: opened for writing when the output is written.
+        return std::fs::OpenOptions::new().write(true).open(path).map(drop);
+    }
+    // A trial file beside it, removed at once (dropped uncommitted).
+    AtomicFile::create(path).map(drop)
+}
+
+/// `path` with its symbolic links followed, also to a file that does not exist yet (a
+/// dangling link names the file a write creates).
+pub fn resolve_links(path: &Path) -> io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(dir) if to.is_relative() => dir.join(to),
+                    _ => to,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(io::Error::other("too many levels of symbolic links"))
+}
+
+/// The file a write to `path` ends up in, to compare outputs: the canonical path of an
+/// existing file, else the canonical folder joined with the file name (symbolic links
+/// followed, dangling ones too).
+pub fn output_identity(path: &Path) -> PathBuf {
+    let resolved = resolve_links(path).unwrap_or_else(|_| path.to_path_buf());
+    let path = resolved.as_path();
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return p;
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    let dir = dir
+        .map_or_else(|| std::fs::canonicalize("."), std::fs::canonicalize)
+        .unwrap_or_else(|_| dir.unwrap_or(Path::new(".")).to_path_buf());
+    match path.file_name() {
+        Some(n) => dir.join(n),
+        None => path.to_path_buf(),
+    }
+}
 
 /// An image file could not be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -12,13 +230,31 @@ pub enum ImageError {
     /// The image holds NaN or infinite values; they are never written.
     #[error("{0}: refusing to write an image with NaN or infinite pixels")]
     NotFinite(String),
-    /// The codec or the file system failed.
-    #[error("{path}: {source}")]
+    /// The file could not be written (a full disk, a missing folder): nothing was
+    /// replaced.
+    #[error("writing {path}: {error}")]
+    Write {
+        /// The file.
+        path: String,
+        /// The operating system's error (in the message, not a `source`: said once).
+        error: io::Error,
+    },
+    /// The file could not be read, or is not one radcast reads (not a regular file, too
+    /// large).
+    #[error("reading {path}: {error}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The operating system's error, or the limit broken.
+        error: io::Error,
+    },
+    /// The codec failed.
+    #[error("{path}: {error}")]
     Codec {
         /// The file.
         path: String,
-        /// What failed.
-        source: image::ImageError,
+        /// What failed (in the message, not a `source`: said once).
+        error: image::ImageError,
     },
 }
 
@@ -39,9 +275,14 @@ fn kind(path: &Path) -> Result<Kind, ImageError> {
     }
 }
 
-/// Checks that `path` names an image type radcast writes, before any work is spent on it.
+/// Checks that `path` names an image type radcast writes and that it can be written
+/// ([`check_writable`]), before any work is spent on it.
 pub fn check_output_path(path: &Path) -> Result<(), ImageError> {
-    kind(path).map(|_| ())
+    kind(path)?;
+    check_writable(path).map_err(|error| ImageError::Write {
+        path: path.display().to_string(),
+        error,
+    })
 }
 
 /// Writes `img` to `path`; `.png` files are scaled by `exposure` and sRGB-encoded.
@@ -51,24 +292,43 @@ pub fn write_image(img: &Image, path: &Path, exposure: f32) -> Result<(), ImageE
     if !img.is_finite() {
         return Err(ImageError::NotFinite(name()));
     }
+    let write_err = |error| ImageError::Write {
+        path: name(),
+        error,
+    };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| ImageError::Codec {
-            path: name(),
-            source: image::ImageError::IoError(e),
-        })?;
+        std::fs::create_dir_all(dir).map_err(write_err)?;
     }
+    // Encoded in memory (EXR's encoder seeks), then written as one atomic file.
+    let mut bytes = io::Cursor::new(Vec::new());
     let res = match k {
         Kind::Exr => {
             let buf: Vec<f32> = img.pixels.iter().flat_map(|p| p.to_array()).collect();
             image::Rgb32FImage::from_raw(img.width, img.height, buf)
                 .expect("buffer length is width * height * 3 by construction")
-                .save_with_format(path, image::ImageFormat::OpenExr)
+                .write_to(&mut bytes, image::ImageFormat::OpenExr)
         }
-        Kind::Png => to_rgb8(img, exposure).save_with_format(path, image::ImageFormat::Png),
+        Kind::Png => to_rgb8(img, exposure).write_to(&mut bytes, image::ImageFormat::Png),
     };
-    res.map_err(|source| ImageError::Codec {
+    res.map_err(|error| ImageError::Codec {
         path: name(),
-        source,
+        error,
+    })?;
+    write_atomic(path, |f| f.write_all(bytes.get_ref())).map_err(write_err)
+}
+
+/// Writes an 8-bit RGB image (a plot) to `path` as PNG, atomically ([`write_atomic`]).
+pub fn write_png8(img: &image::RgbImage, path: &Path) -> Result<(), ImageError> {
+    let name = || path.display().to_string();
+    let mut bytes = io::Cursor::new(Vec::new());
+    img.write_to(&mut bytes, image::ImageFormat::Png)
+        .map_err(|error| ImageError::Codec {
+            path: name(),
+            error,
+        })?;
+    write_atomic(path, |f| f.write_all(bytes.get_ref())).map_err(|error| ImageError::Write {
+        path: name(),
+        error,
     })
 }
 
@@ -112,10 +372,19 @@ pub fn encode_srgb8(c: crate::Rgb) -> [u8; 3] {
 pub fn read_image(path: &Path) -> Result<Image, ImageError> {
     let name = || path.display().to_string();
     let k = kind(path)?;
-    let dynimg = image::open(path).map_err(|source| ImageError::Codec {
+    let bytes = read_capped(path, MAX_INPUT_BYTES).map_err(|error| ImageError::Read {
         path: name(),
-        source,
+        error,
     })?;
+    let format = match k {
+        Kind::Exr => image::ImageFormat::OpenExr,
+        Kind::Png => image::ImageFormat::Png,
+    };
+    let dynimg =
+        image::load_from_memory_with_format(&bytes, format).map_err(|error| ImageError::Codec {
+            path: name(),
+            error,
+        })?;
     let (width, height) = (dynimg.width(), dynimg.height());
     let pixels = match k {
         Kind::Exr => dynimg

@@ -13,6 +13,32 @@ pub struct Comparison {
     pub mean_ratio: [f64; 3],
 }
 
+/// Why `img` cannot be a reference, if it cannot: a NaN, infinite or negative channel
+/// (radiance is finite and never negative; the metrics would be NaN or meaningless), or
+/// every pixel black (a relative error against nothing). The sentence names the first bad
+/// pixel (column, row).
+pub fn check_reference(img: &Image) -> Result<(), String> {
+    let at = |i: usize| (i % img.width.max(1) as usize, i / img.width.max(1) as usize);
+    if let Some(i) = img.pixels.iter().position(|p| !p.is_finite()) {
+        return Err(format!(
+            "pixel {:?} is {} : a reference must be finite",
+            at(i),
+            img.pixels[i]
+        ));
+    }
+    if let Some(i) = img.pixels.iter().position(|p| p.min_element() < 0.0) {
+        return Err(format!(
+            "pixel {:?} is {}: a reference has no negative channel",
+            at(i),
+            img.pixels[i]
+        ));
+    }
+    if img.pixels.iter().all(|p| p.max_element() == 0.0) {
+        return Err("every pixel is black: there is nothing to measure an error against".into());
+    }
+    Ok(())
+}
+
 /// Compares `test` against `reference`; `None` when the sizes differ.
 pub fn compare(reference: &Image, test: &Image) -> Option<Comparison> {
     compare_where(reference, test, |_| true)
@@ -89,5 +115,23 @@ mod tests {
         let d = compare_where(&a, &b, |i| i == 1).unwrap();
         assert_eq!(d.rmse, 0.0);
         assert!(compare_where(&a, &b, |_| false).is_none());
+    }
+
+    #[test]
+    fn references_must_be_finite_non_negative_and_not_black() {
+        let mut a = Image::new(3, 2);
+        assert!(check_reference(&a).unwrap_err().contains("black"));
+        a.set(1, 0, Rgb::splat(0.5));
+        assert_eq!(check_reference(&a), Ok(()));
+        for (bad, word) in [
+            (f32::NAN, "finite"),
+            (f32::INFINITY, "finite"),
+            (-1e-3, "negative"),
+        ] {
+            let mut b = a.clone();
+            b.set(2, 1, Rgb::new(0.1, bad, 0.1));
+            let e = check_reference(&b).unwrap_err();
+            assert!(e.contains(word) && e.contains("(2, 1)"), "{e}");
+        }
     }
 }

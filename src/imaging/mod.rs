@@ -5,12 +5,15 @@
 //! linear floats as they are; `.png` stores `exposure`-scaled values through the sRGB curve,
 //! clamped to 8 bits. Invariant: no NaN or infinity is ever written (writers refuse).
 
-mod io;
+pub mod io;
 mod metrics;
 pub mod plot;
 
-pub use io::{check_output_path, encode_srgb8, read_image, to_rgb8, write_image, ImageError};
-pub use metrics::{compare, compare_where, Comparison};
+pub use io::{
+    check_output_path, encode_srgb8, read_image, to_rgb8, write_atomic, write_image, write_png8,
+    ImageError,
+};
+pub use metrics::{check_reference, compare, compare_where, Comparison};
 
 use crate::Rgb;
 

@@ -31,9 +31,19 @@ pub struct Key {
 }
 
 /// A checked camera path (see the module docs for its invariants).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct CameraPath {
     keys: Vec<Key>,
+    /// The file the keys were read from and each key's line, for errors found later (a
+    /// key that looks along the scene camera's up axis); `None` for keys made in code.
+    source: Option<(std::path::PathBuf, Vec<usize>)>,
+}
+
+/// Two paths are equal when their keys are (wherever they were read from).
+impl PartialEq for CameraPath {
+    fn eq(&self, other: &Self) -> bool {
+        self.keys == other.keys
+    }
 }
 
 impl CameraPath {
@@ -47,19 +57,22 @@ impl CameraPath {
             check_key(k, i.checked_sub(1).map(|j| &keys[j]))
                 .map_err(|e| format!("key {}: {e}", i + 1))?;
         }
-        Ok(CameraPath { keys })
+        Ok(CameraPath { keys, source: None })
     }
 
     /// Reads a camera path file (format in the module docs).
     pub fn read(path: &Path) -> Result<Self, SceneError> {
-        let text = std::fs::read_to_string(path)
+        let bytes = crate::imaging::io::read_capped(path, crate::imaging::io::MAX_INPUT_BYTES)
             .map_err(|e| SceneError::new(path, 0, format!("cannot read the camera path: {e}")))?;
+        let text = String::from_utf8(bytes)
+            .map_err(|e| SceneError::new(path, 0, format!("the camera path is not UTF-8: {e}")))?;
         Self::parse(&text, path)
     }
 
     /// Parses the text of a camera path file; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, SceneError> {
         let mut keys: Vec<Key> = Vec::new();
+        let mut lines = Vec::new();
         for (n, line) in text.lines().enumerate() {
             let err = |m: String| SceneError::new(path, n + 1, m);
             let line = line.split('#').next().unwrap_or("").trim();
@@ -84,11 +97,41 @@ impl CameraPath {
             };
             check_key(&k, keys.last()).map_err(err)?;
             keys.push(k);
+            lines.push(n + 1);
         }
         if keys.is_empty() {
             return Err(SceneError::new(path, 0, "no keyframes"));
         }
-        Ok(CameraPath { keys })
+        Ok(CameraPath {
+            keys,
+            source: Some((path.to_path_buf(), lines)),
+        })
+    }
+
+    /// Checks every key against the camera the path moves (`base`, whose `up` it keeps):
+    /// a key that looks along the up axis has no horizon to orient its image by, as the
+    /// same camera in a scene file is refused. The error names the key's file and line
+    /// (for a path made in code, key `k` counted from 1 as line `k`).
+    pub fn check_against(&self, base: &Camera) -> Result<(), SceneError> {
+        let up = base.up.normalize_or_zero();
+        for (i, k) in self.keys.iter().enumerate() {
+            let forward = (k.target - k.eye).normalize_or_zero();
+            if forward.cross(up).length() < 1e-6 {
+                let (file, line) = match &self.source {
+                    Some((f, lines)) => (f.clone(), lines.get(i).copied().unwrap_or(0)),
+                    None => (std::path::PathBuf::from("camera path"), i + 1),
+                };
+                return Err(SceneError::new(
+                    file,
+                    line,
+                    format!(
+                        "the keyframe looks along the camera's up axis {:?}: its image has no up direction (move the target off the vertical)",
+                        base.up.to_array()
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The keyframes, in time order.
@@ -188,6 +231,34 @@ mod tests {
         let e = CameraPath::parse("# nothing\n", Path::new("p.txt")).unwrap_err();
         assert_eq!(e.line, 0);
         assert!(CameraPath::new(vec![key(1.0, 0.0), key(1.0, 1.0)]).is_err());
+    }
+
+    #[test]
+    fn a_key_looking_along_up_is_an_error_at_its_line() {
+        let base = Camera {
+            eye: Vec3::ZERO,
+            target: Vec3::Z,
+            up: Vec3::Y,
+            vfov: 40.0,
+            width: 8,
+            height: 8,
+            exposure: 1.0,
+        };
+        let text = "# walk\n0 0 0 0 0 0 1\n\n1 0 0 0 0 -5 0\n";
+        let p = CameraPath::parse(text, Path::new("p.txt")).unwrap();
+        let e = p.check_against(&base).unwrap_err();
+        assert_eq!((e.line, e.file.as_path()), (4, Path::new("p.txt")), "{e}");
+        assert!(e.message.contains("up axis"), "{e}");
+        // The same keys with a camera whose up is Z: the second key is fine, the first not.
+        let e = p
+            .check_against(&Camera {
+                up: Vec3::Z,
+                ..base.clone()
+            })
+            .unwrap_err();
+        assert_eq!(e.line, 2);
+        let ok = CameraPath::parse("0 0 0 0 0 0 1\n1 0 0 0 1 0 1\n", Path::new("p.txt")).unwrap();
+        assert!(ok.check_against(&base).is_ok());
     }
 
     #[test]

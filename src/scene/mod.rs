@@ -176,6 +176,12 @@ pub fn check_image_size(width: u32, height: u32) -> Result<(), String> {
     Ok(())
 }
 
+/// Fewest f32 steps (at its largest coordinate) an object may span: below, its shape and
+/// its elements cannot be represented.
+pub const MIN_STEPS: f32 = 16.0;
+/// Fewest f32 steps an object spans without a warning (1 part in 1024 of its size).
+pub const MIN_STEPS_WARN: f32 = 1024.0;
+
 impl Scene {
     /// Loads a scene file, choosing the loader by extension (`.toml`, `.mgf`).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
@@ -212,10 +218,45 @@ impl Scene {
     /// report problems at their lines; this is the safety net that keeps the module
     /// invariants true whatever a loader missed. [`Scene::load`] applies it; code that calls
     /// a loader directly should too.
-    pub fn checked(self, path: &Path) -> Result<Scene, SceneError> {
+    pub fn checked(mut self, path: &Path) -> Result<Scene, SceneError> {
         self.validate()
             .map_err(|e| SceneError::new(path, 0, format!("invalid scene: {e}")))?;
+        if let Some(w) = self.precision_warning() {
+            self.warnings.push(format!("{}: {w}", path.display()));
+        }
         Ok(self)
+    }
+
+    /// The object whose size is the fewest f32 steps at its position, as `(index, size,
+    /// step)`: the size is the square root of its area, the step the spacing of f32 at its
+    /// largest coordinate. `None` without objects of positive area.
+    pub fn coarsest_object(&self) -> Option<(usize, f32, f32)> {
+        let step = |x: f32| f32::from_bits(x.to_bits() + 1) - x;
+        self.objects
+            .iter()
+            .enumerate()
+            .filter_map(|(i, o)| {
+                let size = o.shape.area().sqrt();
+                let b = o.shape.bounds();
+                let m = b.min.abs().max(b.max.abs()).max_element();
+                (size > 0.0 && m.is_finite()).then(|| (i, size, step(m)))
+            })
+            .min_by(|a, b| (a.1 / a.2).total_cmp(&(b.1 / b.2)))
+    }
+
+    /// A warning when some object spans fewer than [`MIN_STEPS_WARN`] f32 steps at its
+    /// position (a scene far from the origin: a Cornell box moved by 1e8 has steps of 8
+    /// units, and renders visibly wrong); [`Scene::validate`] refuses fewer than
+    /// [`MIN_STEPS`].
+    pub fn precision_warning(&self) -> Option<String> {
+        let (i, size, step) = self.coarsest_object()?;
+        (size / step < MIN_STEPS_WARN).then(|| {
+            format!(
+                "object {i} ({}) is {size:.3e} across where f32 coordinates step by {step:.3e} ({:.0} steps; below {MIN_STEPS_WARN:.0} the solution and the images lose accuracy): move the scene nearer the origin",
+                self.objects[i].shape.kind(),
+                size / step
+            )
+        })
     }
 
     /// Checks the module invariants: material ids in range, a usable camera, valid
@@ -248,6 +289,14 @@ impl Scene {
         }
         if !(c.exposure.is_finite() && c.exposure > 0.0) {
             return Err(format!("camera exposure {} must be > 0", c.exposure));
+        }
+        if let Some((i, size, step)) = self.coarsest_object() {
+            if size / step < MIN_STEPS {
+                return Err(format!(
+                    "object {i} ({}) is {size:.3e} across where f32 coordinates step by {step:.3e}: fewer than {MIN_STEPS:.0} steps cannot be resolved; move the scene nearer the origin",
+                    self.objects[i].shape.kind()
+                ));
+            }
         }
         check_image_size(c.width, c.height)
     }

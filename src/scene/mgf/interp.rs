@@ -31,6 +31,9 @@ const MAX_DEPTH: usize = 64;
 const MAX_WORK: u64 = 50_000_000;
 /// Most primitives one load may produce.
 const MAX_PRIMS: usize = 5_000_000;
+/// Most instances nested `xf -a` arrays may make together (the product of their counts,
+/// checked before an array is expanded).
+const MAX_INSTANCES: u64 = 1_000_000;
 
 /// Name of the unnamed material in radcast (cannot clash: MGF names begin with a letter).
 pub(super) const UNNAMED_MATERIAL: &str = "(unnamed)";
@@ -143,6 +146,8 @@ pub(super) struct Loader {
     pub stats: MgfStats,
     work: u64,
     depth: usize,
+    /// The product of the counts of the arrays being expanded around the current entity.
+    instances: u64,
     material_notes: std::collections::HashSet<(String, String)>,
 }
 
@@ -169,6 +174,7 @@ impl Loader {
             stats: MgfStats::default(),
             work: 0,
             depth: 0,
+            instances: 1,
             material_notes: Default::default(),
         }
     }
@@ -275,6 +281,26 @@ impl Loader {
                     );
                 }
                 let stop = close.unwrap_or(end);
+                // Bounded before it is expanded: the instances of this array and those
+                // around it, and the entities they would replay.
+                let outer = self.instances;
+                let total = outer.saturating_mul(n);
+                if total > MAX_INSTANCES {
+                    return Err(self.err(
+                        data,
+                        e.line,
+                        format!("xf arrays make {total} instances here (the product of the -a counts); radcast accepts at most {MAX_INSTANCES}"),
+                    ));
+                }
+                let replayed = n.saturating_mul(stop.saturating_sub(i) as u64);
+                if self.work.saturating_add(replayed.saturating_mul(outer)) > MAX_WORK {
+                    return Err(self.err(
+                        data,
+                        e.line,
+                        format!("xf array of {n} instances over {} entities expands to more entities than radcast accepts ({MAX_WORK}); check -a counts", stop.saturating_sub(i + 1)),
+                    ));
+                }
+                self.instances = total;
                 for k in 0..n {
                     self.charge(data, e.line)?;
                     self.push_xf(spec.instance(k));
@@ -282,6 +308,7 @@ impl Loader {
                     self.run(data, fidx, i + 1, stop, depth)?;
                     self.xf.truncate(depth - 1);
                 }
+                self.instances = outer;
                 i = stop + 1;
                 continue;
             }
@@ -852,7 +879,8 @@ impl Loader {
         let file = match self.files.get(&key) {
             Some(f) => f.clone(),
             None => {
-                let bytes = std::fs::read(&path).map_err(|e| {
+                let cap = crate::imaging::io::MAX_INPUT_BYTES;
+                let bytes = crate::imaging::io::read_capped(&path, cap).map_err(|e| {
                     self.err(
                         data,
                         line,

@@ -230,7 +230,7 @@ pub fn load_objects_with(
     xf: &Similarity,
     options: &MgfOptions,
 ) -> Result<(Imported, MgfReport), SceneError> {
-    let bytes = std::fs::read(path)
+    let bytes = crate::imaging::io::read_capped(path, crate::imaging::io::MAX_INPUT_BYTES)
         .map_err(|e| SceneError::new(path, 0, format!("cannot read MGF file: {e}")))?;
     let text = String::from_utf8_lossy(&bytes);
     parse_str_with(&text, path, xf, options)

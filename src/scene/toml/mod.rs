@@ -113,8 +113,10 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
 /// [`load`] with the options of the MGF files it imports (an import's own `strict = true`
 /// also applies).
 pub fn load_with(path: &Path, options: &MgfOptions) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path)
+    let bytes = crate::imaging::io::read_capped(path, crate::imaging::io::MAX_INPUT_BYTES)
         .map_err(|e| SceneError::new(path, 0, format!("cannot read the scene file: {e}")))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|e| SceneError::new(path, 0, format!("the scene file is not UTF-8: {e}")))?;
     parse_with(&text, path, options)
 }
 
