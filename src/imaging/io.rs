@@ -453,6 +453,54 @@ mod tests {
     }
 
     #[test]
+    fn a_failed_write_leaves_the_old_file_and_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("radcast-io-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("f.txt");
+        std::fs::write(&p, "old").unwrap();
+        let e = write_atomic(&p, |f| {
+            f.write_all(b"new, half")?;
+            Err(io::Error::other("the disk is full"))
+        })
+        .unwrap_err();
+        assert_eq!(e.to_string(), "the disk is full");
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "old");
+        // Abandoned (dropped uncommitted): the same.
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write_all(b"new").unwrap();
+        drop(f);
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "old");
+        let names = |d: &Path| std::fs::read_dir(d).unwrap().count();
+        assert_eq!(names(&dir), 1, "no temporary file left");
+        // Committed: the new contents, through a symbolic link kept as a link.
+        let link = dir.join("link.txt");
+        std::os::unix::fs::symlink("f.txt", &link).unwrap();
+        write_atomic(&link, |f| f.write_all(b"new")).unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(output_identity(&link), output_identity(&p));
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
+    fn inputs_are_regular_files_under_the_cap() {
+        let dir = std::env::temp_dir().join(format!("radcast-io-cap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("f.txt");
+        std::fs::write(&p, "0123456789").unwrap();
+        assert_eq!(read_capped(&p, 10).unwrap(), b"0123456789");
+        let e = read_capped(&p, 9).unwrap_err();
+        assert!(e.to_string().contains("larger than the limit"), "{e}");
+        let e = read_capped(Path::new("/dev/zero"), MAX_INPUT_BYTES).unwrap_err();
+        assert_eq!(e.to_string(), "not a regular file");
+        assert!(read_capped(&dir, MAX_INPUT_BYTES).is_err());
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
     fn refuses_nan_and_unknown_types() {
         let mut img = gradient();
         img.set(1, 1, Rgb::new(f32::NAN, 0.0, 0.0));
