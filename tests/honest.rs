@@ -769,6 +769,9 @@ const ABSURD: [&str; 14] = [
     "1.5",
 ];
 
+/// A flag and the values of it that keep the work small.
+type Flag<'a> = (&'a str, &'a [&'a str]);
+
 #[test]
 fn fuzzed_numeric_flags_never_panic_or_hang() {
     // Each subcommand's numeric flags with the values that keep the work tiny when
@@ -776,7 +779,7 @@ fn fuzzed_numeric_flags_never_panic_or_hang() {
     // large value as a large job, not a fault). The solver's own thresholds (--eps,
     // --phi-ct, --min-area at 1e-30) are the solver half of issue 29 (memory budgets):
     // they are fuzzed here over values that keep the solve small.
-    let base: &[(&[&str], &[(&str, &[&str])])] = &[
+    let base: &[(&[&str], &[Flag])] = &[
         (
             &["solve", "scenes/cornell.toml", "--quality", "draft"],
             &[
