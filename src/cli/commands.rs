@@ -380,14 +380,18 @@ fn info(ld: &Loader, path: &Path, as_json: bool) -> Result<()> {
         );
     }
     match &mgf_report {
+        // The MGF reader's warnings by kind, and the scene's own (its f32 resolution).
         Some(r) if r.warnings.total() > 0 => {
             outln!(
                 "warnings   {} ({})",
-                r.warnings.total(),
+                r.warnings.total() + scene.precision_warning().is_some() as usize,
                 r.warnings.counts()
             )
         }
-        Some(_) => outln!("warnings   0"),
+        Some(_) => outln!(
+            "warnings   {}",
+            scene.precision_warning().is_some() as usize
+        ),
         None => outln!("warnings   {}", scene.warnings.len()),
     }
     if mgf_report.is_some() {

@@ -7,7 +7,9 @@
 //!
 //! Invariants: every object's `material` indexes `materials`; every number is finite; the
 //! camera has a positive image size, a field of view in `(0, 180)` degrees and a non-degenerate
-//! frame (`eye != target`, `up` not parallel to the view direction).
+//! frame (`eye != target`, `up` not parallel to the view direction); every object spans at
+//! least [`MIN_STEPS`] steps of f32 at its coordinates (fewer than [`MIN_STEPS_WARN`] is a
+//! warning: a scene far from the origin).
 
 pub mod camera_path;
 pub mod fixtures;
@@ -260,7 +262,8 @@ impl Scene {
     }
 
     /// Checks the module invariants: material ids in range, a usable camera, valid
-    /// materials. Shapes are valid by construction.
+    /// materials, and every object at least [`MIN_STEPS`] f32 steps across at its
+    /// position (shapes are otherwise valid by construction).
     pub fn validate(&self) -> Result<(), String> {
         for (i, o) in self.objects.iter().enumerate() {
             if o.material.0 as usize >= self.materials.len() {
