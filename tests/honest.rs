@@ -133,12 +133,16 @@ fn a_failed_write_is_exit_1_and_leaves_the_old_file_as_it_was() {
         Vec::<String>::new()
     );
 
-    // The same with SIGXFSZ at its default: the process is ended by the signal (never a
-    // panic), and the old file is still whole, as it is only ever replaced by a rename.
+    // The same with SIGXFSZ at its default, which would end the process: radcast reads
+    // the limit and fails the write before it is reached, the same way.
     let out = under_ulimit(&args, false);
-    assert_ne!(out.status.code(), Some(101));
-    assert!(!out.status.success());
+    let err = assert_user_error(&out, "render under ulimit -f, SIGXFSZ not ignored");
+    assert!(err.contains("File too large"), "{err}");
     assert_eq!(std::fs::read(&exr).unwrap(), old_exr);
+    assert_eq!(
+        leftovers(scratch.path(), &["old.exr", "old.json"]),
+        Vec::<String>::new()
+    );
 
     // The statistics alone fail (`solve --stats`): exit 1, the old JSON whole.
     let out = under_ulimit(

@@ -56,6 +56,22 @@ pub struct AtomicFile {
     out: Option<BufWriter<File>>,
     /// The temporary file and the path it becomes (`None` when written in place).
     rename: Option<(PathBuf, PathBuf)>,
+    /// Bytes written so far, and the most the process may write to one file.
+    written: u64,
+    limit: Option<u64>,
+}
+
+/// The process's file size limit (`ulimit -f`), read from `/proc/self/limits` (Linux; `None`
+/// elsewhere or when unlimited). A write past it would end the process with SIGXFSZ, which
+/// safe Rust cannot ignore, leaving the temporary file behind: [`AtomicFile`] fails the
+/// write with `FileTooLarge` before it gets there.
+fn file_size_limit() -> Option<u64> {
+    static LIMIT: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
+    *LIMIT.get_or_init(|| {
+        let text = std::fs::read_to_string("/proc/self/limits").ok()?;
+        let line = text.lines().find(|l| l.starts_with("Max file size"))?;
+        line.split_whitespace().nth(3)?.parse().ok()
+    })
 }
 
 impl AtomicFile {
@@ -71,6 +87,8 @@ impl AtomicFile {
                     return Ok(AtomicFile {
                         out: Some(BufWriter::new(f)),
                         rename: None,
+                        written: 0,
+                        limit: None,
                     });
                 }
                 t
@@ -99,7 +117,22 @@ impl AtomicFile {
         Ok(AtomicFile {
             out: Some(BufWriter::new(f)),
             rename: Some((tmp, target)),
+            written: 0,
+            limit: file_size_limit(),
         })
+    }
+
+    /// Counts `n` more bytes against the file size limit.
+    fn charge(&mut self, n: usize) -> io::Result<()> {
+        let total = self.written.saturating_add(n as u64);
+        if let Some(limit) = self.limit.filter(|&l| total > l) {
+            return Err(io::Error::new(
+                io::ErrorKind::FileTooLarge,
+                format!("File too large: over the file size limit (ulimit -f) of {limit} bytes"),
+            ));
+        }
+        self.written = total;
+        Ok(())
     }
 
     /// The writer; only [`AtomicFile::commit`], which consumes `self`, takes it.
@@ -135,9 +168,14 @@ impl AtomicFile {
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.out()?.write(buf)
+        self.charge(buf.len())?;
+        let n = self.out()?.write(buf)?;
+        // Only what was taken counts.
+        self.written -= (buf.len() - n) as u64;
+        Ok(n)
     }
     fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
+        self.charge(buf.len())?;
         self.out()?.write_all(buf)
     }
     fn flush(&mut self) -> io::Result<()> {
