@@ -307,6 +307,8 @@ pub fn summary(who: &str, opts: &DisplayOptions, stats: &SessionStats) -> Vec<St
     let unreached = st.overtaken + st.pending.is_some() as u64;
     let changes = done + unreached;
     if changes > 0 {
+        // The medians of the frames and of the milliseconds, each apart (a running summary
+        // keeps no pairs).
         let median = st
             .latency_frames
             .quantile(0.5)
