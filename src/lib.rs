@@ -17,6 +17,7 @@
 //!   the light tracer, the composite reference, the flat and the final render of a snapshot.
 //! - [`imaging`]: float images, EXR/PNG I/O, error metrics.
 //! - [`display`]: the render cache and the session that feeds it.
+//! - [`solution`]: saved solutions (a snapshot in a versioned, checksummed file).
 //!
 //! The command line is the binary's (`src/cli/`): no module of the library names clap,
 //! anyhow or minifb.
@@ -36,6 +37,7 @@ pub mod render;
 pub mod sampling;
 pub mod scene;
 pub mod sched;
+pub mod solution;
 
 /// Linear RGB radiometric quantity (radiance, reflectance, power, ...).
 pub type Rgb = glam::Vec3;

@@ -40,7 +40,7 @@ impl NodeId {
 }
 
 /// How an element's (u, v) rectangle is divided among its children.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Split {
     /// Not divided (a leaf), or a cluster.
     None,

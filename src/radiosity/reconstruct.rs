@@ -48,7 +48,7 @@ impl Topology {
 }
 
 /// The corner values of every leaf of a snapshot.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Reconstruction {
     /// Per snapshot node (leaves only meaningful): corner values `[side][corner]`, corners
     /// in the order (u0, v0), (u1, v0), (u0, v1), (u1, v1).
@@ -105,6 +105,11 @@ impl Reconstruction {
             }
         }
         Reconstruction { corners }
+    }
+
+    /// Leaves' corner sets held (one per snapshot node).
+    pub(super) fn len(&self) -> usize {
+        self.corners.len()
     }
 
     /// Bilinear between the corners of leaf `i` (rectangle `r`) at `uv`.

@@ -12,10 +12,11 @@ use super::reconstruct::Reconstruction;
 use crate::scene::{ObjectId, Scene};
 use crate::Rgb;
 use glam::Vec2;
+use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 use std::sync::{Arc, Mutex};
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 struct SnapNode {
     split: Split,
     first: u32,
@@ -23,7 +24,9 @@ struct SnapNode {
 }
 
 /// The solution at one moment: leaf radiances per object, side and (u, v).
-#[derive(Clone, Debug)]
+// Serde: a saved solution (`crate::solution`) holds one; a loaded one passes
+// `Snapshot::check` before any lookup walks it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Snapshot {
     epoch: u64,
     /// Index of every object's top node in `nodes`.
@@ -115,6 +118,43 @@ impl Snapshot {
             }
         }
         (lu, lv)
+    }
+
+    /// Checks the invariants every lookup relies on, for a snapshot read from a file: each
+    /// object's root and each child range lie inside the node array, children come after
+    /// their parent (so every descent ends), and the display grids have one entry a node.
+    /// The error is a sentence naming the first fault.
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.nodes.len();
+        if let Some((o, r)) = self
+            .roots
+            .iter()
+            .enumerate()
+            .find(|(_, &r)| r as usize >= n)
+        {
+            return Err(format!("object {o}'s root {r} is past the {n} nodes"));
+        }
+        for (i, node) in self.nodes.iter().enumerate() {
+            let k = match node.split {
+                Split::None => continue,
+                Split::U | Split::V => 2,
+                Split::Both => 4,
+            };
+            let first = node.first as usize;
+            if first <= i || first + k > n {
+                return Err(format!(
+                    "node {i}'s children {first}..{} are not after it inside the {n} nodes",
+                    first + k
+                ));
+            }
+        }
+        if self.recon.len() != n {
+            return Err(format!(
+                "the display grids hold {} nodes, the snapshot {n}",
+                self.recon.len()
+            ));
+        }
+        Ok(())
     }
 
     /// The epoch: 1 for the solver's first snapshot, increasing by one per snapshot.
