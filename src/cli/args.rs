@@ -48,6 +48,11 @@ pub enum Command {
         /// Write the statistics as JSON.
         #[arg(long)]
         stats: Option<PathBuf>,
+        /// Save the solution to this file, for `render`, `stream` and `view --solution`
+        /// (the snapshot and its display grids, with the scene's hash: see
+        /// `radcast::solution`).
+        #[arg(long, value_name = "SOLUTION")]
+        save: Option<PathBuf>,
     },
     /// Render the final image: the reconstructed radiosity plus ray-traced specular paths
     /// (or, with --flat, the per-element radiosity alone).
@@ -78,8 +83,29 @@ pub enum Command {
         #[arg(long)]
         exposure: Option<f32>,
         /// Write the solver statistics and render time as JSON.
-        #[arg(long)]
+        #[arg(long, conflicts_with_all = ["solution", "camera_path"])]
         stats: Option<PathBuf>,
+        /// Render a saved solution (`solve --save`) instead of solving; the solver settings
+        /// are then the solution's.
+        #[command(flatten)]
+        saved: SolutionArg,
+        /// Render every frame of a camera path (lines `t ex ey ez tx ty tz`) at final
+        /// quality; --output is then a pattern such as `out/frame-{:05}.png`, `{:05}` being
+        /// the frame's index in the whole path.
+        #[arg(long, value_name = "PATH")]
+        camera_path: Option<PathBuf>,
+        /// Frames per second of the clock the camera path is read with (frame f is at time
+        /// f / fps).
+        #[arg(long, default_value_t = 30.0, requires = "camera_path")]
+        fps: f32,
+        /// The frames to render, `A..B`: A included, B excluded, counted in the whole path
+        /// (default: the whole path). Shards render the same frames as one run.
+        #[arg(long, value_name = "A..B", value_parser = frame_range, requires = "camera_path")]
+        frames: Option<(u32, u32)>,
+        /// Skip the frames already on disk (those that read back as whole images of the
+        /// right size), so that a preempted task restarts where it stopped.
+        #[arg(long, requires = "camera_path")]
+        resume: bool,
     },
     /// Run time against error: a ladder of quality settings, each solved and rendered and
     /// compared with a reference image, and the reference path tracer at matched times.
@@ -137,6 +163,9 @@ pub enum Command {
         /// Solver settings.
         #[command(flatten)]
         solver: SolverArgs,
+        /// A saved solution to show (`solve --save`): no solver runs.
+        #[command(flatten)]
+        saved: SolutionArg,
     },
     /// Walk through a scene in a window (built with `--features window`): W/S/A/D move,
     /// arrows turn, R/F rise and sink, Shift is faster; H prints every key.
@@ -159,6 +188,9 @@ pub enum Command {
         /// Solver settings.
         #[command(flatten)]
         solver: SolverArgs,
+        /// A saved solution to show (`solve --save`): no solver runs.
+        #[command(flatten)]
+        saved: SolutionArg,
     },
     /// Compare a test image against a reference: RMSE, relMSE, mean ratio per channel.
     Compare {
@@ -293,4 +325,30 @@ fn quality() -> impl clap::builder::TypedValueParser<Value = Quality> {
     use clap::builder::TypedValueParser;
     clap::builder::PossibleValuesParser::new(Quality::ALL.map(Quality::name))
         .try_map(|name| name.parse::<Quality>())
+}
+
+/// `--solution`, shared by `render`, `stream` and `view`.
+#[derive(Args, Debug, Clone)]
+pub struct SolutionArg {
+    /// A saved solution (`radcast solve SCENE --save FILE`) of this scene: the solve is
+    /// skipped, and the solver settings are the solution's.
+    #[arg(long, value_name = "FILE")]
+    pub solution: Option<PathBuf>,
+}
+
+/// `--frames A..B`: the frames A (included) to B (excluded).
+fn frame_range(s: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("expected A..B (got {s:?})"))?;
+    let n = |x: &str| {
+        x.trim()
+            .parse::<u32>()
+            .map_err(|e| format!("{x:?} in {s:?}: {e}"))
+    };
+    let (a, b) = (n(a)?, n(b)?);
+    if a >= b {
+        return Err(format!("{s:?} holds no frame: A must be less than B"));
+    }
+    Ok((a, b))
 }

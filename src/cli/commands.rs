@@ -16,9 +16,11 @@ use radcast::render::{CameraRig, Renderer};
 use radcast::scene::camera_path::CameraPath;
 use radcast::scene::mgf::MgfOptions;
 use radcast::scene::Scene;
+use radcast::solution::{self, Solution};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Runs a parsed command line.
@@ -44,6 +46,13 @@ pub fn run(cli: Cli) -> Result<()> {
             scene,
             solver,
             stats,
+            save: Some(save),
+        } => solve_save_cmd(&ld, &scene, &solver, stats.as_deref(), &save),
+        Command::Solve {
+            scene,
+            solver,
+            stats,
+            save: None,
         } => solve_cmd(&ld, &scene, &solver, stats.as_deref()),
         Command::Render {
             scene,
@@ -54,7 +63,40 @@ pub fn run(cli: Cli) -> Result<()> {
             width,
             height,
             exposure,
+            stats: _,
+            saved,
+            camera_path,
+            fps,
+            frames,
+            resume,
+        } if saved.solution.is_some() || camera_path.is_some() => render_job(
+            &ld,
+            RenderJob {
+                scene: &scene,
+                output: &output,
+                flat,
+                solver: &solver,
+                solution: saved.solution.as_deref(),
+                strata,
+                size: (width, height),
+                exposure,
+                path: camera_path.as_deref(),
+                fps,
+                frames,
+                resume,
+            },
+        ),
+        Command::Render {
+            scene,
+            output,
+            flat,
+            solver,
+            strata,
+            width,
+            height,
+            exposure,
             stats,
+            ..
         } => render_cmd(
             &ld,
             &scene,
@@ -96,16 +138,17 @@ pub fn run(cli: Cli) -> Result<()> {
             deterministic,
             display,
             solver,
+            saved,
         } => {
             positive("--fps", fps)?;
             at_least_one("--frames", frames)?;
             let sc = ld.load(&scene)?;
             let opts = display_options(&sc, &display, deterministic, false)?;
-            let params = solver_params(&sc, &solver)?;
+            let source = display_source(&scene, &sc, &solver, saved.solution.as_deref())?;
             let path = camera_path.as_deref().map(CameraPath::read).transpose()?;
             super::stream::run(
                 &sc,
-                params,
+                source,
                 super::stream::StreamArgs {
                     frames,
                     out: &out,
@@ -124,14 +167,15 @@ pub fn run(cli: Cli) -> Result<()> {
             frames,
             display,
             solver,
+            saved,
         } => {
             if let Some(f) = frames {
                 at_least_one("--frames", f)?;
             }
             let sc = ld.load(&scene)?;
             let opts = display_options(&sc, &display, false, true)?;
-            let params = solver_params(&sc, &solver)?;
-            view_cmd(&sc, params, opts, &out, record, frames, display.stats)
+            let source = display_source(&scene, &sc, &solver, saved.solution.as_deref())?;
+            view_cmd(&sc, source, opts, &out, record, frames, display.stats)
         }
         Command::Compare {
             reference,
@@ -187,7 +231,7 @@ fn display_options(
 #[cfg(feature = "window")]
 fn view_cmd(
     scene: &Scene,
-    params: SolverParams,
+    source: display::Source,
     opts: DisplayOptions,
     out: &Path,
     record: bool,
@@ -196,7 +240,7 @@ fn view_cmd(
 ) -> Result<()> {
     super::view::run(
         scene,
-        params,
+        source,
         super::view::ViewArgs {
             display: opts,
             out: out.to_path_buf(),
@@ -210,7 +254,7 @@ fn view_cmd(
 #[cfg(not(feature = "window"))]
 fn view_cmd(
     _: &Scene,
-    _: SolverParams,
+    _: display::Source,
     _: DisplayOptions,
     _: &Path,
     _: bool,
@@ -950,4 +994,289 @@ fn compare_cmd(reference: &Path, test: &Path, as_json: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `solve --save`: [`solve_cmd`], then the solution written to `save`.
+fn solve_save_cmd(
+    ld: &Loader,
+    path: &Path,
+    args: &SolverArgs,
+    stats_path: Option<&Path>,
+    save: &Path,
+) -> Result<()> {
+    let scene = ld.load(path)?;
+    let params = solver_params(&scene, args)?;
+    // Hashed before the solve: a scene file that cannot be read fails in a second, not
+    // after the solve.
+    let hash = solution::scene_hash(path).map_err(|(p, e)| {
+        anyhow::anyhow!("{}: cannot read it to hash the scene: {e}", p.display())
+    })?;
+    let mut solver = run_solver(&scene, params)?;
+    let st = solver.stats().clone();
+    print_solve_stats(&st);
+    if let Some(sp) = stats_path {
+        write_json(sp, &solve_json(path, args, params, &st, None))?;
+    }
+    let t0 = Instant::now();
+    let s = Solution::new(solver.snapshot(), hash, serde_json::to_string(&params)?);
+    solution::save(&s, save)?;
+    let bytes = std::fs::metadata(save).map_or(0, |m| m.len());
+    eprintln!(
+        "solve: solution saved to {} ({:.1} MB in {:.3} s)",
+        save.display(),
+        bytes as f64 / 1e6,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// The solution of a display session: the saved one, checked against the scene, or a solve
+/// with the settings of `args`.
+fn display_source(
+    scene_path: &Path,
+    scene: &Scene,
+    args: &SolverArgs,
+    solution: Option<&Path>,
+) -> Result<display::Source> {
+    Ok(match solution {
+        Some(file) => {
+            display::Source::Saved(Arc::new(load_solution(file, scene_path, scene)?.snapshot))
+        }
+        None => display::Source::Solve(solver_params(scene, args)?),
+    })
+}
+
+/// Loads a saved solution of `scene`, saying how long it took.
+fn load_solution(file: &Path, scene_path: &Path, scene: &Scene) -> Result<Solution> {
+    let t0 = Instant::now();
+    let s = solution::load_for(file, scene_path, scene)?;
+    eprintln!(
+        "solution: {} loaded in {:.3} s ({} nodes, written by radcast {})",
+        file.display(),
+        t0.elapsed().as_secs_f64(),
+        s.snapshot.len(),
+        s.radcast_version
+    );
+    Ok(s)
+}
+
+/// A `render` with `--solution` or `--camera-path`.
+struct RenderJob<'a> {
+    scene: &'a Path,
+    /// The image, or with a path the pattern of the frames' files.
+    output: &'a Path,
+    flat: bool,
+    solver: &'a SolverArgs,
+    solution: Option<&'a Path>,
+    strata: u32,
+    size: (Option<u32>, Option<u32>),
+    exposure: Option<f32>,
+    path: Option<&'a Path>,
+    fps: f32,
+    frames: Option<(u32, u32)>,
+    resume: bool,
+}
+
+/// `render --solution` (one image) and `render --camera-path` (a frame range of a path,
+/// `{:05}` in the output being the frame's index in the whole path). Every frame is the
+/// final (or flat) render of one snapshot from camera `f / fps` of the path: nothing in it
+/// depends on the other frames, their order, the thread count or the clock, so shards of a
+/// range write the same files as one run.
+fn render_job(ld: &Loader, j: RenderJob) -> Result<()> {
+    if j.strata == 0 || j.strata > 16 {
+        bail!("--strata must be between 1 and 16 (got {})", j.strata);
+    }
+    let path = j.path.map(CameraPath::read).transpose()?;
+    let pattern = match &path {
+        Some(_) => Some(FramePattern::parse(j.output)?),
+        None => {
+            check_output_path(j.output)?;
+            None
+        }
+    };
+    positive("--fps", j.fps)?;
+    let scene = ld.load(j.scene)?;
+    let (w, h) = image_size(&scene, j.size.0, j.size.1)?;
+    let exposure = display_exposure(&scene, j.exposure)?;
+    let t0 = Instant::now();
+    let snapshot = match j.solution {
+        Some(file) => load_solution(file, j.scene, &scene)?.snapshot,
+        None => {
+            let params = solver_params(&scene, j.solver)?;
+            solve_quietly(&scene, params, false)?.snapshot()
+        }
+    };
+    let solve_s = t0.elapsed().as_secs_f64();
+    let accel = Accel::build(&scene);
+    let kind = if j.flat { "flat" } else { "final" };
+    let render = |cam: &radcast::scene::Camera| -> Image {
+        let rig = CameraRig::new(cam, w, h);
+        if j.flat {
+            let flat = Flat {
+                snapshot: &snapshot,
+                strata: j.strata,
+            };
+            flat.render(&scene, &accel, &rig).0
+        } else {
+            let params = FullParams {
+                strata: j.strata,
+                ..Default::default()
+            };
+            Final {
+                snapshot: &snapshot,
+                params,
+            }
+            .render(&scene, &accel, &rig)
+            .0
+        }
+    };
+    let (Some(path), Some(pattern)) = (path, pattern) else {
+        let t1 = Instant::now();
+        let img = render(&scene.camera);
+        write_image(&img, j.output, exposure)?;
+        eprintln!(
+            "render: {kind} {w}x{h}, solution {:.3} s + render {:.3} s -> {}",
+            solve_s,
+            t1.elapsed().as_secs_f64(),
+            j.output.display()
+        );
+        return Ok(());
+    };
+    let last_t = path.keys().last().map_or(0.0, |k| k.t);
+    // The whole path: every frame whose time is within it.
+    let whole = (last_t * j.fps).floor() as u32 + 1;
+    let (a, b) = j.frames.unwrap_or((0, whole));
+    let mut progress = Progress::new(b - a);
+    for f in a..b {
+        let file = pattern.file(f);
+        if j.resume && complete_image(&file, (w, h)) {
+            progress.skipped();
+            continue;
+        }
+        let cam = path.camera_at(&scene.camera, f as f32 / j.fps);
+        let img = render(&cam);
+        write_image(&img, &file, exposure)?;
+        progress.done(f, &file);
+    }
+    progress.finish(kind, (w, h), (a, b));
+    Ok(())
+}
+
+/// Whether `file` reads back as a whole image of `size`: a frame of an earlier run that
+/// `--resume` may keep. A file cut short does not decode, so it is rendered again.
+fn complete_image(file: &Path, (w, h): (u32, u32)) -> bool {
+    read_image(file).is_ok_and(|img| img.width == w && img.height == h)
+}
+
+/// The frames' file names: a path with one `{}`, `{:N}` or `{:0N}` where the frame index
+/// goes (zero-padded to N digits with `0N`).
+struct FramePattern {
+    head: String,
+    tail: String,
+    width: usize,
+    zeros: bool,
+}
+
+impl FramePattern {
+    fn parse(p: &Path) -> Result<Self> {
+        let s = p
+            .to_str()
+            .with_context(|| format!("{}: the output pattern is not UTF-8", p.display()))?;
+        let bad = |why: &str| {
+            anyhow::anyhow!(
+                "{s}: {why}: with --camera-path the output names each frame with one `{{:05}}` \
+                 (or `{{}}`), as in `out/frame-{{:05}}.png`"
+            )
+        };
+        let open = s
+            .find('{')
+            .ok_or_else(|| bad("no `{}` for the frame index"))?;
+        let close = open
+            + s[open..]
+                .find('}')
+                .ok_or_else(|| bad("a `{` without its `}`"))?;
+        let (head, spec, tail) = (&s[..open], &s[open + 1..close], &s[close + 1..]);
+        if tail.contains(['{', '}']) || head.contains('}') {
+            return Err(bad("more than one `{}`"));
+        }
+        let (zeros, width) = match spec.strip_prefix(':') {
+            None if spec.is_empty() => (false, 0),
+            Some(w) if !w.is_empty() && w.bytes().all(|c| c.is_ascii_digit()) => (
+                w.starts_with('0'),
+                w.parse::<usize>().map_err(|_| bad("a bad width"))?,
+            ),
+            _ => return Err(bad("only `{}`, `{:N}` and `{:0N}` are understood")),
+        };
+        let fp = FramePattern {
+            head: head.into(),
+            tail: tail.into(),
+            width: width.min(20),
+            zeros,
+        };
+        check_output_path(&fp.file(0))?;
+        Ok(fp)
+    }
+
+    fn file(&self, f: u32) -> PathBuf {
+        let n = if self.zeros {
+            format!("{f:0w$}", w = self.width)
+        } else {
+            format!("{f:w$}", w = self.width)
+        };
+        PathBuf::from(format!("{}{n}{}", self.head, self.tail))
+    }
+}
+
+/// The progress line of a path render on stderr: frames done, frames a second, time left.
+/// Wall-clock time goes only here, never into an image.
+struct Progress {
+    total: u32,
+    rendered: u32,
+    skipped: u32,
+    start: Instant,
+}
+
+impl Progress {
+    fn new(total: u32) -> Self {
+        Progress {
+            total,
+            rendered: 0,
+            skipped: 0,
+            start: Instant::now(),
+        }
+    }
+
+    fn skipped(&mut self) {
+        self.skipped += 1;
+    }
+
+    fn done(&mut self, f: u32, file: &Path) {
+        self.rendered += 1;
+        let s = self.start.elapsed().as_secs_f64();
+        let rate = self.rendered as f64 / s.max(1e-9);
+        let left = (self.total - self.rendered - self.skipped) as f64 / rate;
+        eprintln!(
+            "render: {}/{} frames ({} skipped)  {rate:.3} frames/s  {} left  frame {f} -> {}",
+            self.rendered + self.skipped,
+            self.total,
+            self.skipped,
+            clock(left),
+            file.display()
+        );
+    }
+
+    fn finish(&self, kind: &str, (w, h): (u32, u32), (a, b): (u32, u32)) {
+        eprintln!(
+            "render: {kind} {w}x{h}, frames {a}..{b}: {} rendered, {} kept from before, in {}",
+            self.rendered,
+            self.skipped,
+            clock(self.start.elapsed().as_secs_f64())
+        );
+    }
+}
+
+/// Seconds as `h:mm:ss`.
+fn clock(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
 }

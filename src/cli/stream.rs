@@ -12,7 +12,6 @@ use super::session::{check_stats_path, finish};
 use anyhow::{Context, Result};
 use radcast::display::{self, DisplayOptions};
 use radcast::imaging::{encode_srgb8, write_image, Image};
-use radcast::radiosity::SolverParams;
 use radcast::render::CameraRig;
 use radcast::scene::camera_path::CameraPath;
 use radcast::scene::Scene;
@@ -65,7 +64,7 @@ fn push_y4m(px: &[Rgb], exposure: f32, out: &mut Vec<u8>) {
 }
 
 /// Runs the stream.
-pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
+pub fn run(scene: &Scene, source: display::Source, a: StreamArgs) -> Result<()> {
     let (w, h) = a.display.size;
     let to_stdout = a.out == Path::new("-");
     if !to_stdout {
@@ -81,7 +80,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
         };
         (t, CameraRig::new(&cam, w, h))
     };
-    let records = display::run(scene, params, &a.display, |d| {
+    let records = display::run_from(scene, source, &a.display, |d| {
         let mut stdout = std::io::stdout().lock();
         let mut bytes = Vec::new();
         if to_stdout && a.format == Format::Y4m {

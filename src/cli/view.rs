@@ -12,7 +12,6 @@ use minifb::{Key, KeyRepeat, ScaleMode, Window, WindowOptions};
 use radcast::display::cache::Stage;
 use radcast::display::{self, DisplayOptions};
 use radcast::imaging::{encode_srgb8, write_image, Image};
-use radcast::radiosity::SolverParams;
 use radcast::render::CameraRig;
 use radcast::scene::camera_path::{CameraPath, Key as PathKey};
 use radcast::scene::{Camera, Scene};
@@ -124,7 +123,7 @@ struct Take {
 }
 
 /// Opens the window and runs until Esc, the window closing, or `--frames`.
-pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
+pub fn run(scene: &Scene, source: display::Source, a: ViewArgs) -> Result<()> {
     let (w, h) = a.display.size;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     check_stats_path(a.stats.as_deref())?;
@@ -155,7 +154,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: ViewArgs) -> Result<()> {
     let mut stage = Stage::Final;
     let (mut shots, mut takes) = (0u32, 0u32);
     let mut take: Option<Take> = None;
-    let records = display::run(scene, params, &a.display, |d| {
+    let records = display::run_from(scene, source, &a.display, |d| {
         let mut f = 0u32;
         while window.is_open() && !window.is_key_down(Key::Escape) && a.frames.is_none_or(|n| f < n)
         {

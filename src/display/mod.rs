@@ -16,4 +16,6 @@ pub mod pacer;
 pub mod session;
 pub mod stats;
 
-pub use session::{cores, run, Converged, Display, DisplayOptions, FrameRecord, SessionError};
+pub use session::{
+    cores, run, run_from, Converged, Display, DisplayOptions, FrameRecord, SessionError, Source,
+};

@@ -126,11 +126,32 @@ pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
+/// Where a display session's solution comes from.
+#[derive(Clone, Debug)]
+pub enum Source {
+    /// Solve the scene with these settings while the display runs.
+    Solve(SolverParams),
+    /// A converged solution (a saved one, `crate::solution`): no solver runs, and every
+    /// frame shows this snapshot.
+    Saved(Arc<Snapshot>),
+}
+
 /// Builds the accelerator, starts the solver (on its own thread unless `deterministic`),
 /// and runs `body` on a [`Display`]; stops the solver when `body` returns.
 pub fn run<R, E: From<SessionError>>(
     scene: &Scene,
     params: SolverParams,
+    opts: &DisplayOptions,
+    body: impl FnOnce(&mut Display) -> Result<R, E>,
+) -> Result<R, E> {
+    run_from(scene, Source::Solve(params), opts, body)
+}
+
+/// [`run`] with the solution from `source`: with [`Source::Saved`] the display starts
+/// converged, on the pool of every core, and no solver thread is started.
+pub fn run_from<R, E: From<SessionError>>(
+    scene: &Scene,
+    source: Source,
     opts: &DisplayOptions,
     body: impl FnOnce(&mut Display) -> Result<R, E>,
 ) -> Result<R, E> {
@@ -150,39 +171,48 @@ pub fn run<R, E: From<SessionError>>(
         .transpose()?;
     let slot = SnapshotSlot::new();
     let stop = AtomicBool::new(false);
-    let mut solver = Solver::new(scene, params).ok_or(SessionError::NoObjects)?;
+    let solver = match source {
+        Source::Solve(params) => Some(Solver::new(scene, params).ok_or(SessionError::NoObjects)?),
+        Source::Saved(snapshot) => {
+            slot.publish(snapshot);
+            None
+        }
+    };
+    let saved = solver.is_none();
     std::thread::scope(|sc| {
-        let (lockstep, news) = if opts.deterministic {
-            (Some(solver), None)
-        } else {
-            // Unbounded: the solver never waits for the display, and the display drains the
-            // news every frame (a few bytes a snapshot).
-            let (tell, news) = crossbeam::channel::unbounded();
-            let (slot, stop) = (&slot, &stop);
-            if opts.background_solver {
-                // The solver's parallel work runs on the global pool: every one of its
-                // threads, and the solver thread below, gives way to the display.
-                rayon::broadcast(|_| crate::sched::enter());
-            }
-            let background = opts.background_solver;
-            let solver_thread = std::thread::Builder::new().name("solver".into());
-            solver_thread
-                .spawn_scoped(sc, move || {
-                    if background {
-                        crate::sched::enter();
-                    }
-                    loop {
-                        let converged = solver.step();
-                        slot.publish(Arc::new(solver.snapshot()));
-                        // The display may have gone (its body returned): nothing to tell.
-                        let _ = tell.send(Published { converged });
-                        if converged || stop.load(Ordering::Relaxed) {
-                            break;
+        let (lockstep, news) = match solver {
+            None => (None, None),
+            Some(solver) if opts.deterministic => (Some(solver), None),
+            Some(mut solver) => {
+                // Unbounded: the solver never waits for the display, and the display drains the
+                // news every frame (a few bytes a snapshot).
+                let (tell, news) = crossbeam::channel::unbounded();
+                let (slot, stop) = (&slot, &stop);
+                if opts.background_solver {
+                    // The solver's parallel work runs on the global pool: every one of its
+                    // threads, and the solver thread below, gives way to the display.
+                    rayon::broadcast(|_| crate::sched::enter());
+                }
+                let background = opts.background_solver;
+                let solver_thread = std::thread::Builder::new().name("solver".into());
+                solver_thread
+                    .spawn_scoped(sc, move || {
+                        if background {
+                            crate::sched::enter();
                         }
-                    }
-                })
-                .map_err(SessionError::SolverThread)?;
-            (None, Some(news))
+                        loop {
+                            let converged = solver.step();
+                            slot.publish(Arc::new(solver.snapshot()));
+                            // The display may have gone (its body returned): nothing to tell.
+                            let _ = tell.send(Published { converged });
+                            if converged || stop.load(Ordering::Relaxed) {
+                                break;
+                            }
+                        }
+                    })
+                    .map_err(SessionError::SolverThread)?;
+                (None, Some(news))
+            }
         };
         let mut d = Display {
             scene,
@@ -190,7 +220,7 @@ pub fn run<R, E: From<SessionError>>(
             slot: &slot,
             lockstep,
             news,
-            converged: false,
+            converged: saved,
             pool,
             idle_pool,
             cache: RenderCache::new(w, h, opts.seed),
