@@ -158,6 +158,18 @@ fn a_saved_solution_renders_the_in_process_image() {
         std::fs::read(&b).expect("b"),
         std::fs::read(&b2).expect("b2")
     );
+    // stream shows the saved solution with no solver beside it: its records say so.
+    let (stats, frames) = (d.join("s.json"), d.join("stream"));
+    let mut args = vec!["stream", SCENE, "--solution", s(&sol), "--frames", "2"];
+    args.extend(["--out", s(&frames), "--stats", s(&stats)]);
+    args.extend(SIZE);
+    ok(&args);
+    assert!(frames.join("frame-00001.png").exists());
+    let rec = std::fs::read_to_string(&stats).expect("stats");
+    assert!(
+        rec.contains("\"solving\": false") && !rec.contains("\"solving\": true"),
+        "{rec}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 
