@@ -86,6 +86,8 @@ pub enum Problem {
     SceneFile(PathBuf, std::io::Error),
     /// The file does not start with [`MAGIC`].
     NotASolution,
+    /// The file ends inside its header (it holds this many bytes).
+    HeaderCut(usize),
     /// Another format version.
     Version(u32),
     /// Shorter than its header says.
@@ -106,6 +108,8 @@ pub enum Problem {
     },
     /// The checksum is right but the payload does not decode to a valid solution.
     Corrupt(String),
+    /// The solution could not be serialised (a type postcard cannot represent).
+    Encode(String),
     /// The solution is of another scene.
     OtherScene {
         /// The scene file it was checked against.
@@ -137,6 +141,11 @@ impl fmt::Display for SolutionError {
                 "{file}: a solution of format version {v}, and this radcast reads version \
                  {FORMAT_VERSION}: solve the scene again with `radcast solve SCENE --save FILE`"
             ),
+            Problem::HeaderCut(n) => write!(
+                f,
+                "{file}: truncated: {n} bytes, shorter than the {HEADER_LEN}-byte header"
+            ),
+            Problem::Encode(m) => write!(f, "{file}: cannot serialise the solution: {m}"),
             Problem::Truncated { expected, found } => write!(
                 f,
                 "{file}: truncated: the header announces {expected} bytes of solution and the \
@@ -179,18 +188,17 @@ fn error(file: &Path, problem: Problem) -> SolutionError {
     }
 }
 
-/// The bytes of a solution file holding `s`.
-pub fn encode(s: &Solution) -> Vec<u8> {
-    // Serialising plain data into a growing vector has no failure case: postcard fails only
-    // on a full buffer (there is none) or a type it cannot represent (there are none here).
-    let payload = postcard::to_allocvec(s).unwrap_or_default();
+/// The bytes of a solution file holding `s`. Postcard fails only on a type it cannot
+/// represent (none here: the error is for a future field that would be one).
+pub fn encode(s: &Solution) -> Result<Vec<u8>, postcard::Error> {
+    let payload = postcard::to_allocvec(s)?;
     let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
     out.extend_from_slice(&payload);
-    out
+    Ok(out)
 }
 
 /// Reads the bytes of a solution file; `file` names it in errors.
@@ -202,20 +210,14 @@ pub fn decode(bytes: &[u8], file: &Path) -> Result<Solution, SolutionError> {
     let word = |at: usize, n: usize| bytes.get(at..at + n);
     // The version comes first: another version may lay out the rest differently.
     let Some(v) = word(8, 4) else {
-        return Err(err(Problem::Truncated {
-            expected: 0,
-            found: 0,
-        }));
+        return Err(err(Problem::HeaderCut(bytes.len())));
     };
     let version = u32::from_le_bytes([v[0], v[1], v[2], v[3]]);
     if version != FORMAT_VERSION {
         return Err(err(Problem::Version(version)));
     }
     let (Some(len), Some(crc)) = (word(12, 8), word(20, 4)) else {
-        return Err(err(Problem::Truncated {
-            expected: 0,
-            found: 0,
-        }));
+        return Err(err(Problem::HeaderCut(bytes.len())));
     };
     let expected = u64::from_le_bytes(len.try_into().unwrap_or_default());
     let crc = u32::from_le_bytes(crc.try_into().unwrap_or_default());
@@ -254,7 +256,7 @@ pub fn decode(bytes: &[u8], file: &Path) -> Result<Solution, SolutionError> {
 /// Writes `s` to `file`, through a temporary file beside it renamed into place, so that a
 /// reader never sees half a solution.
 pub fn save(s: &Solution, file: &Path) -> Result<(), SolutionError> {
-    let bytes = encode(s);
+    let bytes = encode(s).map_err(|e| error(file, Problem::Encode(e.to_string())))?;
     let mut tmp = file.as_os_str().to_owned();
     tmp.push(format!(".tmp-{}", std::process::id()));
     let tmp = PathBuf::from(tmp);
@@ -371,15 +373,15 @@ mod tests {
 
     #[test]
     fn encode_decode_encode_is_the_same_bytes() {
-        let a = encode(&solution());
+        let a = encode(&solution()).expect("encodes");
         let back = decode(&a, Path::new("x")).expect("decodes");
-        assert_eq!(encode(&back), a);
+        assert_eq!(encode(&back).expect("encodes"), a);
         assert_eq!(back.scene_hash, [7; 32]);
     }
 
     #[test]
     fn every_damage_is_its_own_error() {
-        let a = encode(&solution());
+        let a = encode(&solution()).expect("encodes");
         let f = Path::new("s.sol");
         let p = |b: &[u8]| decode(b, f).map(|_| ()).unwrap_err().problem;
         assert!(matches!(p(b"P6\n"), Problem::NotASolution));
@@ -387,7 +389,7 @@ mod tests {
             p(&a[..HEADER_LEN + 10]),
             Problem::Truncated { .. }
         ));
-        assert!(matches!(p(&a[..10]), Problem::Truncated { .. }));
+        assert!(matches!(p(&a[..10]), Problem::HeaderCut(10)));
         let mut long = a.clone();
         long.push(0);
         assert!(matches!(p(&long), Problem::Trailing(1)));
@@ -408,7 +410,7 @@ mod tests {
     /// error, not a panic or a shorter snapshot.
     #[test]
     fn a_valid_checksum_over_a_bad_payload_is_corrupt() {
-        let enc = encode(&solution());
+        let enc = encode(&solution()).expect("encodes");
         // Drop the last node's display-grid corners ([side][corner] of three f32).
         let payload = &enc[HEADER_LEN..enc.len() - 2 * 4 * 3 * 4];
         let mut f = enc[..HEADER_LEN].to_vec();

@@ -180,7 +180,7 @@ fn the_file_round_trips_byte_for_byte() {
     let sol = saved(&d);
     let bytes = std::fs::read(&sol).expect("read");
     let loaded = radcast::solution::load(&sol).expect("loads");
-    assert_eq!(radcast::solution::encode(&loaded), bytes);
+    assert_eq!(radcast::solution::encode(&loaded).expect("encodes"), bytes);
     let again = d.join("again.sol");
     radcast::solution::save(&loaded, &again).expect("saves");
     assert_eq!(std::fs::read(&again).expect("read"), bytes);
