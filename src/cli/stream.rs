@@ -13,7 +13,6 @@ use super::session::{finish, Records};
 use anyhow::{Context, Result};
 use radcast::display::{self, DisplayOptions};
 use radcast::imaging::{encode_srgb8, write_image, Image};
-use radcast::radiosity::SolverParams;
 use radcast::render::CameraRig;
 use radcast::scene::camera_path::CameraPath;
 use radcast::scene::Scene;
@@ -66,7 +65,7 @@ fn push_y4m(px: &[Rgb], exposure: f32, out: &mut Vec<u8>) {
 }
 
 /// Runs the stream.
-pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
+pub fn run(scene: &Scene, source: display::Source, a: StreamArgs) -> Result<()> {
     let (w, h) = a.display.size;
     let to_stdout = a.out == Path::new("-");
     Outputs::default()
@@ -83,7 +82,7 @@ pub fn run(scene: &Scene, params: SolverParams, a: StreamArgs) -> Result<()> {
         };
         (t, CameraRig::new(&cam, w, h))
     };
-    let (stats, ended) = display::run(scene, params, &a.display, |d| {
+    let (stats, ended) = display::run_from(scene, source, &a.display, |d| {
         let mut stdout = std::io::stdout().lock();
         let mut bytes = Vec::new();
         if to_stdout && a.format == Format::Y4m {

@@ -12,10 +12,11 @@ use super::reconstruct::Reconstruction;
 use crate::scene::{ObjectId, Scene};
 use crate::Rgb;
 use glam::Vec2;
+use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 use std::sync::{Arc, Mutex};
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 struct SnapNode {
     split: Split,
     first: u32,
@@ -25,14 +26,16 @@ struct SnapNode {
 /// The reflected light without the emitters' direct part, for renderers that compute the
 /// direct light themselves: per snapshot node and side (radiance, no emission) and its
 /// display grids.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 struct Indirect {
     radiance: Vec<[Rgb; 2]>,
     recon: Reconstruction,
 }
 
 /// The solution at one moment: leaf radiances per object, side and (u, v).
-#[derive(Clone, Debug)]
+// Serde: a saved solution (`crate::solution`) holds one; a loaded one passes
+// `Snapshot::check` before any lookup walks it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Snapshot {
     epoch: u64,
     /// Index of every object's top node in `nodes`.
@@ -170,6 +173,52 @@ impl Snapshot {
             }
         }
         (lu, lv)
+    }
+
+    /// Checks the invariants every lookup relies on, for a snapshot read from a file: each
+    /// object's root and each child range lie inside the node array, children come after
+    /// their parent (so every descent ends), and the display grids have one entry a node.
+    /// The error is a sentence naming the first fault.
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.nodes.len();
+        if let Some((o, r)) = self
+            .roots
+            .iter()
+            .enumerate()
+            .find(|(_, &r)| r as usize >= n)
+        {
+            return Err(format!("object {o}'s root {r} is past the {n} nodes"));
+        }
+        for (i, node) in self.nodes.iter().enumerate() {
+            let k = match node.split {
+                Split::None => continue,
+                Split::U | Split::V => 2,
+                Split::Both => 4,
+            };
+            let first = node.first as usize;
+            if first <= i || first + k > n {
+                return Err(format!(
+                    "node {i}'s children {first}..{} are not after it inside the {n} nodes",
+                    first + k
+                ));
+            }
+        }
+        if self.recon.len() != n {
+            return Err(format!(
+                "the display grids hold {} nodes, the snapshot {n}",
+                self.recon.len()
+            ));
+        }
+        if let Some(ind) = &self.indirect {
+            if ind.radiance.len() != n || ind.recon.len() != n {
+                return Err(format!(
+                    "the indirect part holds {} nodes and {} grids, the snapshot {n}",
+                    ind.radiance.len(),
+                    ind.recon.len()
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The epoch: 1 for the solver's first snapshot, increasing by one per snapshot.
