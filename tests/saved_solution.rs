@@ -165,7 +165,9 @@ fn a_saved_solution_renders_the_in_process_image() {
     args.extend(SIZE);
     ok(&args);
     assert!(frames.join("frame-00001.png").exists());
-    let rec = std::fs::read_to_string(&stats).expect("stats").replace(' ', "");
+    let rec = std::fs::read_to_string(&stats)
+        .expect("stats")
+        .replace(' ', "");
     assert!(
         rec.contains("\"solving\":false") && !rec.contains("\"solving\":true"),
         "{rec}"

@@ -226,6 +226,9 @@ struct PathTracer<'a> {
 enum Arrival {
     /// From the eye or a delta lobe: no light sample could have found this point.
     Eye,
+    /// An eye ray of the final render, with the stratum of the unit square its first light
+    /// sample takes (the pixel's eye rays cover the light in strata, as they cover the pixel).
+    Camera { light_u: Vec2 },
     /// By one of `n` samples of a rough lobe of solid-angle density `pdf`.
     Rough { pdf: f32, n: u32 },
 }
@@ -251,11 +254,29 @@ impl<'a> PathTracer<'a> {
         let mut rng = Rng::new(self.params.seed, index);
         let before = st.secondary_rays;
         let mut sum = Rgb::ZERO;
+        // The light strata, turned by a random offset per pixel so that the eye ray's place
+        // in the pixel and its light sample's place on the light are not tied alike
+        // everywhere.
+        let n = k * k;
+        let turn = if self.lights.is_some() {
+            (rng.next_f32() * n as f32) as u32 % n
+        } else {
+            0
+        };
         for j in 0..k {
             for i in 0..k {
                 let p = super::stratum(x, y, i, j, k);
                 st.eye_rays += 1;
-                let c = self.radiance(rig.ray(p), 0, Rgb::ONE, Arrival::Eye, &mut rng, st);
+                let arrival = if self.lights.is_some() {
+                    let s = (j * k + i + turn) % n;
+                    let cell = Vec2::new((s % k) as f32, (s / k) as f32);
+                    Arrival::Camera {
+                        light_u: (cell + rng.next_vec2()) / k as f32,
+                    }
+                } else {
+                    Arrival::Eye
+                };
+                let c = self.radiance(rig.ray(p), 0, Rgb::ONE, arrival, &mut rng, st);
                 if c.is_finite() {
                     sum += c;
                 } else {
@@ -328,9 +349,14 @@ impl<'a> PathTracer<'a> {
                 let mut l = le * w + self.snapshot.smooth_indirect(hit.object, side, h.uv);
                 if !mat.is_delta_only() {
                     let k = self.light_samples();
+                    let first = match arrival {
+                        Arrival::Camera { light_u } => Some(light_u),
+                        _ => None,
+                    };
                     let mut d = Rgb::ZERO;
-                    for _ in 0..k {
-                        d += self.direct(lights, mat, &h, wo, rough.then_some(n_rough), rng, st);
+                    for s in 0..k {
+                        let u = first.filter(|_| s == 0);
+                        d += self.direct(lights, mat, &h, wo, rough.then_some(n_rough), u, rng, st);
                     }
                     l += d / k as f32;
                 }
@@ -390,7 +416,8 @@ impl PathTracer<'_> {
     /// The emitters' direct light reflected at `h` towards `wo`, from one of
     /// [`FullParams::light_samples`] light samples: the diffuse lobe's part in full, the
     /// rough lobes' part weighted (power heuristic, counts included) against the `n_rough`
-    /// samples those lobes take here, which find the emitters too.
+    /// samples those lobes take here, which find the emitters too. The point on the light
+    /// is drawn from `u` when given (a stratum's sample), else from `rng`.
     #[allow(clippy::too_many_arguments)]
     fn direct(
         &self,
@@ -399,10 +426,13 @@ impl PathTracer<'_> {
         h: &crate::geometry::Hit,
         wo: Vec3,
         n_rough: Option<u32>,
+        u: Option<Vec2>,
         rng: &mut Rng,
         st: &mut FullStats,
     ) -> Rgb {
-        let ls = lights.sample(self.scene, rng.next_f32(), rng.next_vec2());
+        let pick = rng.next_f32();
+        let u = u.unwrap_or_else(|| rng.next_vec2());
+        let ls = lights.sample(self.scene, pick, u);
         let y = ls.point;
         let d = y.point - h.point;
         let dist2 = d.length_squared();
