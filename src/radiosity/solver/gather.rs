@@ -70,6 +70,9 @@ impl Solver<'_> {
                         }
                     }
                 }
+                if !recv_cluster {
+                    acc.limit_to_non_negative();
+                }
                 (acc, dacc)
             })
             .unzip()

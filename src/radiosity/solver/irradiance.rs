@@ -5,7 +5,9 @@
 //! Invariants: a `Linear`'s slopes are per unit of the element's normalised (u, v), each in
 //! `[-1/2, 1/2]`, so restricting to a child rescales them and the child's function is the
 //! parent's over the child's rectangle (its mean over the parent is unchanged); clusters use
-//! a `Linear`'s side-0 mean only. A `Directional` is evaluated clamped at zero.
+//! a `Linear`'s side-0 mean only. What gathering hands on is non-negative over its element
+//! ([`Linear::limit_to_non_negative`]), and so over every leaf below it. A `Directional` is
+//! evaluated clamped at zero.
 
 use crate::radiosity::hierarchy::Split;
 use crate::Rgb;
@@ -38,6 +40,36 @@ impl Linear {
         }
     }
 
+    /// Limits the slopes so that the function is non-negative over the whole element: per
+    /// side and channel, where `mean - (|du| + |dv|) / 2` (the value at the lowest corner)
+    /// would fall below zero, both slopes are scaled down until it does not (a slope
+    /// limiter, as finite-volume schemes use; the mean, and so the power, is unchanged). The
+    /// slopes come from least-squares fits of the links' point form factors, extrapolated to
+    /// the element's corners: next to a shadow edge or a source almost touching the receiver
+    /// (a light 0.01 in front of a wall) the fit dips below zero at the far corner, and
+    /// elements placed there later (placement subdivides below refinement's finest) showed
+    /// that as negative radiance. A function non-negative over an element stays so over
+    /// every child it is restricted to, and sums of such functions too, so limiting what
+    /// each node gathers keeps every leaf's irradiance non-negative.
+    pub(super) fn limit_to_non_negative(&mut self) {
+        for s in 0..2 {
+            for c in 0..3 {
+                let m = self.mean[s][c];
+                let reach = 0.5 * (self.du[s][c].abs() + self.dv[s][c].abs());
+                if reach <= m * LIMIT_MARGIN {
+                    continue;
+                }
+                let k = if m > 0.0 {
+                    m * LIMIT_MARGIN / reach
+                } else {
+                    0.0
+                };
+                self.du[s][c] *= k;
+                self.dv[s][c] *= k;
+            }
+        }
+    }
+
     /// The part over child `k` of a split (see `Hierarchy::child_rects` for the order).
     pub(super) fn restrict(&self, split: Split, k: u32) -> Linear {
         let (cu, su, cv, sv) = match split {
@@ -60,6 +92,11 @@ impl Linear {
         out
     }
 }
+
+/// The share of its mean a limited [`Linear`] may fall at its lowest corner: a little under
+/// all of it, so that the rounding of restrictions down the hierarchy (a few ulps per level)
+/// cannot take a leaf below zero.
+const LIMIT_MARGIN: f32 = 1.0 - 1e-4;
 
 /// Irradiance a cluster receives, as a function of a surface normal `n` inside it:
 /// `max(0, a + b . n)`, the first-order (linear in direction) model of the light arriving from
@@ -142,6 +179,41 @@ mod tests {
             }
             for (m, want) in mean.iter().zip(&l.mean) {
                 assert!((*m - *want).abs().max_element() < 1e-6, "{split:?}");
+            }
+        }
+    }
+
+    /// The limiter keeps every mean, leaves a function already non-negative alone, and
+    /// scales the slopes of one that dips below zero until its lowest corner is at zero
+    /// (within the margin), channel by channel; the restriction to any child stays so.
+    #[test]
+    fn limited_slopes_keep_the_mean_and_stay_non_negative() {
+        let mut l = Linear {
+            mean: [Rgb::new(1.0, 1.0, 0.0), Rgb::new(2.0, 0.0, 0.5)],
+            du: [Rgb::new(0.4, 3.0, 1.0), Rgb::new(-1.0, 0.0, 0.0)],
+            dv: [Rgb::new(0.2, -1.0, 0.0), Rgb::new(1.0, 0.0, 0.5)],
+        };
+        let before = l;
+        l.limit_to_non_negative();
+        assert_eq!(l.mean, before.mean);
+        // Within reach already: untouched.
+        assert_eq!((l.du[0].x, l.dv[0].x), (0.4, 0.2));
+        assert_eq!((l.du[1].x, l.dv[1].x), (-1.0, 1.0));
+        assert_eq!((l.du[1].z, l.dv[1].z), (0.0, 0.5));
+        // Green side 0 reached -1 at a corner: scaled by 1 / 2, the sign of each slope kept.
+        assert!((l.du[0].y - 1.5).abs() < 1e-3 && (l.dv[0].y + 0.5).abs() < 1e-3);
+        // A zero mean cannot slope.
+        assert_eq!((l.du[0].z, l.dv[0].z), (0.0, 0.0));
+        let rect = [0.0, 1.0, 0.0, 1.0];
+        for split in [Split::U, Split::V, Split::Both] {
+            for k in 0..Hierarchy::child_rects(rect, split).len() as u32 {
+                let c = l.restrict(split, k).restrict(Split::Both, 3);
+                for s in 0..2 {
+                    for (x, y) in [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)] {
+                        let v = c.mean[s] + c.du[s] * x + c.dv[s] * y;
+                        assert!(v.min_element() >= 0.0, "{split:?} {k} side {s}: {v}");
+                    }
+                }
             }
         }
     }
