@@ -27,7 +27,7 @@ fn phases(c: &mut Criterion) {
     // (oracle, subdivision, shafts and blocker lists, form factors, visibility).
     let eps_abs = {
         let s = Solver::new(&scene, params).expect("objects");
-        params.eps * s.total_power()
+        (params.eps as f64 * s.total_power()) as f32
     };
     g.bench_function("refine_from_scratch", |b| {
         b.iter(|| {

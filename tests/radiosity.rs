@@ -30,6 +30,7 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
         uneven_split: true,
         smoothing: 0,
         seed: 7,
+        memory_limit: radcast::radiosity::solver::DEFAULT_MEMORY_LIMIT,
     }
 }
 

@@ -93,3 +93,196 @@ fn a_coloured_mirror_ring_gives_no_negative_radiance() {
     let lo = min_leaf_radiosity(&scene);
     assert!(lo >= 0.0, "a leaf's radiosity is {lo}");
 }
+
+/// The Cornell box with an emission near f32's largest value: refused at load with the
+/// material named, and a solver handed such a scene built in code fails before any work
+/// instead of reporting `inf` watts as converged.
+#[test]
+fn emission_beyond_the_solvers_range_is_an_error_before_solving() {
+    let mut scene = Scene::load(&fixture("scenes/cornell.toml")).expect("cornell");
+    let light = scene
+        .materials
+        .iter_mut()
+        .find(|m| m.emission.max_element() > 0.0)
+        .expect("a light");
+    light.emission = Rgb::splat(3e38);
+    let e = scene.validate().expect_err("out of range");
+    assert!(e.contains("exceeds the solver's range"), "{e}");
+    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+    let st = s.solve(|_| {}).clone();
+    assert!(!st.converged && st.iterations == 0, "{st:?}");
+    assert!(
+        st.error.as_deref().is_some_and(|e| e.contains("range")),
+        "{:?}",
+        st.error
+    );
+    // Just inside the range: solves, finite.
+    let mut scene = Scene::load(&fixture("scenes/cornell.toml")).expect("cornell");
+    for m in scene
+        .materials
+        .iter_mut()
+        .filter(|m| m.emission.max_element() > 0.0)
+    {
+        m.emission *= 1e22;
+    }
+    assert!(scene.validate().is_ok());
+    let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+    let st = s.solve(|_| {}).clone();
+    assert!(st.converged && st.error.is_none(), "{st:?}");
+    assert!(st.energy.emitted.is_finite() && st.energy.absorbed.is_finite());
+    assert!(st.energy.balance_error < 1e-3, "{:?}", st.energy);
+}
+
+/// `--eps 1e-30 --min-area 0` on the Cornell box within a 64 MiB limit: refinement stops
+/// at the budget with a warning, the solve converges to a finite, balanced solution, and
+/// what the solver holds stays within the limit (it grew past 4 GB and aborted before).
+#[test]
+fn refinement_stops_at_the_memory_budget() {
+    let scene = Scene::load(&fixture("scenes/cornell.toml")).expect("cornell");
+    let limit = 64 << 20;
+    let params = radcast::radiosity::SolverParams {
+        eps: 1e-30,
+        min_area: 0.0,
+        memory_limit: limit,
+        ..Quality::Draft.params(&scene)
+    };
+    let mut s = Solver::new(&scene, params).expect("objects");
+    let st = s.solve(|_| {}).clone();
+    assert!(
+        st.warnings
+            .iter()
+            .any(|w| w.starts_with("budget reached: refinement")),
+        "{:?}",
+        st.warnings
+    );
+    assert!(st.error.is_none() && st.converged, "{st:?}");
+    assert!(st.memory_bytes as u64 <= limit, "{} bytes", st.memory_bytes);
+    assert!(
+        st.links.total > 10_000,
+        "coarsened, not stopped: {:?}",
+        st.links
+    );
+    assert!(st.energy.balance_error < 1e-2, "{:?}", st.energy);
+}
+
+/// `--phi-ct 1e-30` on the glass Cornell box within a 32 MiB limit: the particles are
+/// capped at the budget with a warning (the links asked for 1e29; it tried to allocate
+/// 154 GB before), and the caustic's light is still there.
+#[test]
+fn particles_are_capped_at_the_memory_budget() {
+    let scene = Scene::load(&fixture("scenes/cornell-glass.toml")).expect("cornell-glass");
+    let limit: u64 = 32 << 20;
+    let normal = Quality::Draft.params(&scene);
+    let params = radcast::radiosity::SolverParams {
+        phi_ct: 1e-30,
+        memory_limit: limit,
+        ..normal
+    };
+    let mut s = Solver::new(&scene, params).expect("objects");
+    let st = s.solve(|_| {}).clone();
+    assert!(
+        st.warnings
+            .iter()
+            .any(|w| w.starts_with("budget reached: particles")),
+        "{:?}",
+        st.warnings
+    );
+    let p = st.particles.expect("particles");
+    assert!(st.error.is_none(), "{:?}", st.error);
+    assert!(st.memory_bytes as u64 <= limit, "{} bytes", st.memory_bytes);
+    assert!(p.held > 10_000 && p.power_stored > 0.0, "{p:?}");
+    let mut reference = Solver::new(&scene, normal).expect("objects");
+    let want = reference
+        .solve(|_| {})
+        .particles
+        .expect("particles")
+        .power_stored;
+    assert!(
+        (p.power_stored / want - 1.0).abs() < 0.05,
+        "stored power {} against {want} at the preset",
+        p.power_stored
+    );
+}
+
+/// A closed furnace of albedo 0.999 (answer 1000 times the emission): the solver warns
+/// that it cannot settle within the cap; the Cornell box gets no warning. Albedos above
+/// one never reach the solver: materials refuse them.
+#[test]
+fn reflectance_too_high_to_converge_is_warned_about() {
+    use radcast::radiosity::SolverParams;
+    let furnace = radcast::scene::fixtures::furnace_sphere(1.0, 0.999, 8);
+    let quick = |scene: &Scene| SolverParams {
+        max_iterations: 3,
+        ..Quality::Draft.params(scene)
+    };
+    let mut s = Solver::new(&furnace, quick(&furnace)).expect("objects");
+    let st = s.solve(|_| {}).clone();
+    assert!(
+        st.warnings.iter().any(|w| w.starts_with("reflectance:")),
+        "{:?}",
+        st.warnings
+    );
+    let cornell = Scene::load(&fixture("scenes/cornell.toml")).expect("cornell");
+    let mut s = Solver::new(&cornell, Quality::Draft.params(&cornell)).expect("objects");
+    assert!(s.solve(|_| {}).warnings.is_empty());
+    let e = radcast::material::Material::diffuse("over", Rgb::splat(1.01)).expect_err("rho > 1");
+    assert!(e.to_string().contains("outside [0, 1]"), "{e}");
+}
+
+/// The command line: `--memory-limit` reaches the solver (a warning, exit 0), a bad size is
+/// refused, and an emission out of range is an error (exit 1) naming the material.
+#[test]
+fn the_command_line_takes_a_memory_limit_and_refuses_overflowing_light() {
+    let dir = support::Scratch::new("solver-limits-cli");
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_radcast"))
+            .args(args)
+            .output()
+            .expect("radcast runs")
+    };
+    let cornell = fixture("scenes/cornell.toml");
+    let cornell = cornell.to_str().expect("utf-8 path");
+    let out = run(&[
+        "--threads",
+        "2",
+        "solve",
+        cornell,
+        "--quality",
+        "draft",
+        "--eps",
+        "1e-30",
+        "--min-area",
+        "0",
+        "--memory-limit",
+        "16M",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("warning: budget reached: refinement"), "{err}");
+    let out = run(&["solve", cornell, "--memory-limit", "12Q"]);
+    assert!(!out.status.success());
+    let hot = dir.join("hot.toml");
+    let text = std::fs::read_to_string(fixture("scenes/cornell.toml")).expect("cornell");
+    let text = text.replace(
+        "emission = [18.387, 10.9873, 2.75357]",
+        "emission = [3e38, 3e38, 3e38]",
+    );
+    assert!(text.contains("3e38"));
+    std::fs::write(&hot, text).expect("scratch");
+    let png = dir.join("hot.png");
+    let out = run(&[
+        "render",
+        hot.to_str().expect("utf-8"),
+        "--quality",
+        "draft",
+        "-o",
+        png.to_str().expect("utf-8"),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("material \"light\"") && err.contains("range"),
+        "{err}"
+    );
+    assert!(!png.exists());
+}

@@ -285,6 +285,37 @@ pub struct SolverArgs {
     /// raised the relMSE, 3.0e-3 to 4.1e-3 to 5.1e-3).
     #[arg(long)]
     pub smooth: Option<u32>,
+    /// Memory the solver may hold in elements, links and particles, as bytes or with a
+    /// K/M/G suffix (binary: 512M, 2G). Past it refinement stops and particles are capped,
+    /// with a "budget reached" warning, instead of running out of memory. Default: a
+    /// quarter of the machine's memory, at most 1G.
+    #[arg(long, value_parser = memory_size)]
+    pub memory_limit: Option<u64>,
+}
+
+/// `--memory-limit`: bytes, or a number with a binary K, M or G suffix.
+fn memory_size(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, unit) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => (&t[..i], c.to_ascii_uppercase()),
+        _ => (t, 'B'),
+    };
+    let shift = match unit {
+        'B' => 0,
+        'K' => 10,
+        'M' => 20,
+        'G' => 30,
+        _ => return Err(format!("unknown unit {unit:?}: use K, M or G")),
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a size (bytes, or a number with K, M or G)"))?;
+    let bytes = v * (1u64 << shift) as f64;
+    if !(bytes.is_finite() && bytes >= (1u64 << 20) as f64 && bytes <= u64::MAX as f64) {
+        return Err(format!("{s:?}: the limit must be at least 1M"));
+    }
+    Ok(bytes as u64)
 }
 
 /// `--quality`: a preset by name, with the names as clap's possible values (for `--help` and

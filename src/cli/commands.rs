@@ -539,6 +539,9 @@ fn solver_params(scene: &Scene, a: &SolverArgs) -> Result<SolverParams> {
         }
         p.smoothing = n;
     }
+    if let Some(m) = a.memory_limit {
+        p.memory_limit = m;
+    }
     Ok(p)
 }
 
@@ -563,6 +566,13 @@ fn solve_quietly<'a>(scene: &'a Scene, params: SolverParams, quiet: bool) -> Res
             st.last_change
         );
     });
+    // Issue 29: a failed solve is an error, and what coarsened it is said.
+    if let Some(e) = solver.error() {
+        bail!("the solve failed: {e}");
+    }
+    for w in &solver.stats().warnings {
+        eprintln!("radcast: warning: {w}");
+    }
     Ok(solver)
 }
 

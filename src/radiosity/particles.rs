@@ -595,24 +595,58 @@ impl Particles {
         }
     }
 
+    /// Events recorded per particle shot so far (NaN before any were shot).
+    pub fn events_per_particle(&self) -> f64 {
+        let (mut events, mut shot) = (0u64, 0u64);
+        for r in self.records.values() {
+            events += r.deposits.len() as u64;
+            shot += r.shot as u64;
+        }
+        events as f64 / shot as f64
+    }
+
     /// Shoots what every link to a non-diffuse receiver still lacks and drops the records
     /// of links that no longer exist. `flux[i]` is link `i`'s flux onto its receiver's
     /// non-diffuse surfaces by the gather (luminance W), `phi_ct` the power per particle.
-    pub fn emit(&mut self, ctx: &EmitCtx, links: &[Link], flux: &[f32], phi_ct: f32, passes: u32) {
+    /// When the links' targets add up to more than `max_particles`, every target is scaled
+    /// down alike (at least one particle a link): each particle's power is its link's flux
+    /// over the link's count, so fewer particles add noise, not bias. Returns the scale
+    /// applied (1 when the budget was not reached).
+    pub fn emit(
+        &mut self,
+        ctx: &EmitCtx,
+        links: &[Link],
+        flux: &[f32],
+        phi_ct: f32,
+        passes: u32,
+        max_particles: u64,
+    ) -> f64 {
         let mut old = std::mem::take(&mut self.records);
         let mut work: Vec<(usize, Record, u32)> = Vec::new();
+        // In f64: flux / phi_ct may pass f32's range at an absurdly small phi_ct.
+        let per_pass = |i: usize| flux[i] as f64 / phi_ct as f64;
+        let wanted: f64 = (0..links.len())
+            .filter(|&i| flux[i] > 0.0)
+            .map(|i| (passes as f64 * per_pass(i)).ceil().max(1.0))
+            .sum();
+        let scale = if wanted > max_particles as f64 {
+            max_particles as f64 / wanted
+        } else {
+            1.0
+        };
         for (i, l) in links.iter().enumerate() {
             crate::sched::yield_point();
             if flux[i] <= 0.0 {
                 continue;
             }
             let rec = old.remove(&(l.recv, l.src)).unwrap_or_default();
-            let per_pass = flux[i] / phi_ct;
-            let target = (passes as f32 * per_pass)
+            let per_pass = per_pass(i) * scale;
+            let target = (passes as f64 * per_pass)
                 .ceil()
-                .clamp(1.0, u32::MAX as f32 / 4.0) as u32;
+                .clamp(1.0, u32::MAX as f64 / 4.0) as u32;
             let want = if rec.shot == 0 || (rec.shot as f32) < 0.9 * target as f32 {
-                (target - rec.shot.min(target)).min(per_pass.ceil().max(1.0) as u32)
+                (target - rec.shot.min(target))
+                    .min(per_pass.ceil().clamp(1.0, u32::MAX as f64) as u32)
             } else {
                 0
             };
@@ -653,6 +687,7 @@ impl Particles {
             let l = &links[i];
             self.records.insert((l.recv, l.src), rec);
         }
+        scale
     }
 
     /// The stored power of every particle at radiosities `b`, grouped by object (in link

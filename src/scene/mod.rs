@@ -12,7 +12,10 @@
 pub mod camera_path;
 pub mod fixtures;
 pub mod mgf;
+mod ranges;
 pub mod toml;
+
+pub use ranges::MAX_EMITTED;
 
 use crate::geometry::{Aabb, Shape};
 use crate::material::Material;
@@ -233,6 +236,8 @@ impl Scene {
         for m in &self.materials {
             m.validate().map_err(|e| e.to_string())?;
         }
+        // Issue 29: light beyond the solver's f32 range is an error before solving.
+        self.check_emission_range()?;
         let c = &self.camera;
         if !(c.eye.is_finite() && c.target.is_finite() && c.up.is_finite()) {
             return Err("camera eye, target and up must be finite".into());

@@ -50,6 +50,7 @@
 //! [`crate::sched::yield_point`], which yields the core now and then when the solver
 //! runs behind an interactive display, and does nothing otherwise.
 
+mod budget;
 mod gather;
 mod irradiance;
 mod params;
@@ -58,6 +59,7 @@ mod pushpull;
 mod refine;
 mod stats;
 
+pub use budget::{default_memory_limit, DEFAULT_MEMORY_LIMIT};
 pub use params::{Quality, SolverParams};
 pub use stats::{Energy, LinkCounts, PhaseTimes, SolveStats};
 
@@ -68,7 +70,7 @@ use super::particles::Particles;
 use super::snapshot::Snapshot;
 use super::transfer::{area_factor, end_policy};
 use crate::scene::{ObjectId, Scene};
-use crate::{luminance, Rgb};
+use crate::Rgb;
 use glam::Vec3;
 use std::f32::consts::PI;
 use std::time::Instant;
@@ -117,7 +119,8 @@ pub struct Solver<'a> {
     deposit_mark: Vec<bool>,
     /// Placement's output, `(link, deposit, node)` (kept to reuse its allocation).
     placed: Vec<(u32, u32, NodeId)>,
-    total_power: f32,
+    /// Total emitted power (luminance W), summed in f64 and range-checked at construction.
+    total_power: f64,
     stats: SolveStats,
     epoch: u64,
     /// The multigrid level [`Solver::step`] is at (`None` before the first step).
@@ -151,12 +154,7 @@ impl<'a> Solver<'a> {
             .iter()
             .map(|o| cluster_sides(&o.shape))
             .collect();
-        let total_power: f64 = scene
-            .objects
-            .iter()
-            .zip(&emission)
-            .map(|(o, e)| (luminance(e[0]) + luminance(e[1])) as f64 * o.shape.area() as f64)
-            .sum();
+        let total_power = scene.emitted_power();
         let root = h.root();
         let root_link = Link {
             recv: root,
@@ -200,7 +198,7 @@ impl<'a> Solver<'a> {
             part_leaf: vec![[Rgb::ZERO; 2]; n],
             deposit_mark: Vec::new(),
             placed: Vec::new(),
-            total_power: total_power as f32,
+            total_power,
             stats: SolveStats {
                 objects: scene.objects.len(),
                 ..Default::default()
@@ -211,6 +209,12 @@ impl<'a> Solver<'a> {
             h,
         };
         s.extend_node_caches();
+        if let Err(e) = scene.check_emission_range() {
+            // Light beyond f32's range overflows the sums: fail before any work.
+            s.fail(e);
+            return Some(s);
+        }
+        s.check_reflectance();
         // A lone planar object cannot see itself: no self-link at all.
         if s.can_see_itself(root) {
             s.links.push(root_link);
@@ -257,8 +261,58 @@ impl<'a> Solver<'a> {
     }
 
     /// Total emitted power (luminance, W).
-    pub fn total_power(&self) -> f32 {
+    pub fn total_power(&self) -> f64 {
         self.total_power
+    }
+
+    /// True once the solve has converged (see [`SolveStats::converged`]).
+    pub fn converged(&self) -> bool {
+        self.stats.converged
+    }
+
+    /// The solve's failure, if it failed (see [`SolveStats::error`]).
+    pub fn error(&self) -> Option<&str> {
+        self.stats.error.as_deref()
+    }
+
+    /// Ends the solve as failed with `why`: statistics final, not converged.
+    fn fail(&mut self, why: String) {
+        self.stats.error = Some(why);
+        self.stats.converged = false;
+        self.finished = true;
+    }
+
+    /// Warns (in the statistics) when the scene reflects so much that the iteration cannot
+    /// settle within the cap. In a closed scene the light left after `k` Jacobi iterations is
+    /// about `rho^k` of the answer, `rho` the area-weighted mean albedo (diffuse + specular +
+    /// transmission, the largest channel), while the stopping rule only sees each
+    /// iteration's change, about `rho^k (1 - rho)`: at rho 0.999 a furnace stopped at 6% of
+    /// its answer. So the warning fires when `rho^cap` exceeds the tolerance (about rho 0.93
+    /// for the presets' cap of 100). Albedos above 1 never get here: materials refuse them.
+    fn check_reflectance(&mut self) {
+        let (mut area, mut reflected) = (0.0f64, 0.0f64);
+        for o in &self.scene.objects {
+            let m = &self.scene.materials[o.material.0 as usize];
+            let a = o.shape.area() as f64;
+            let albedo = (m.diffuse + m.specular + m.transmission).max_element() as f64;
+            area += a;
+            reflected += a * albedo;
+        }
+        if !(area > 0.0 && area.is_finite()) {
+            return;
+        }
+        let rho = reflected / area;
+        let cap = self.params.max_iterations;
+        let left = rho.powi(cap as i32);
+        if left > self.params.tolerance as f64 {
+            let settle = (self.params.tolerance as f64).ln() / rho.ln();
+            self.warn_once(format!(
+                "reflectance: the mean albedo is {rho:.4}; in a closed scene the light takes \
+                 about {settle:.0} iterations to settle and {:.0}% of it is still bouncing at \
+                 the cap of {cap}: the solution may fall short (raise --max-iterations)",
+                100.0 * left
+            ));
+        }
     }
 
     /// Statistics so far.
@@ -296,6 +350,16 @@ impl<'a> Solver<'a> {
         let level = *self.level.get_or_insert(self.params.multigrid_levels);
         let eps = self.params.eps * 4f32.powi(level as i32);
         let (change, new_links) = self.iterate(eps);
+        if !change.is_finite() {
+            self.stats.time.total += t0.elapsed().as_secs_f64() + self.stats.time.build;
+            self.finish_stats();
+            self.fail(format!(
+                "the solution became {change} at iteration {} (energy emitted {:.3e} W, \
+                 absorbed {:.3e} W)",
+                self.stats.iterations, self.stats.energy.emitted, self.stats.energy.absorbed
+            ));
+            return true;
+        }
         let done = level == 0 && new_links == 0 && change < self.params.tolerance;
         // Move to the next level once this one has settled.
         if level > 0 && new_links == 0 && change < self.params.tolerance * 4f32.powi(level as i32) {
@@ -307,6 +371,7 @@ impl<'a> Solver<'a> {
             self.stats.time.total += self.stats.time.build;
             self.finished = true;
             self.finish_stats();
+            self.check_finite_stats();
         }
         self.finished
     }
@@ -314,7 +379,7 @@ impl<'a> Solver<'a> {
     /// One iteration at relative threshold `eps`: refine, form factors, gather, push-pull.
     /// Returns the relative change of the leaf radiosities and the number of links created.
     pub fn iterate(&mut self, eps: f32) -> (f32, usize) {
-        let eps_abs = eps * self.total_power;
+        let eps_abs = (eps as f64 * self.total_power) as f32;
         self.stats.eps_abs = eps_abs;
         let t = Instant::now();
         let created = self.refine(eps_abs);
@@ -353,6 +418,10 @@ impl<'a> Solver<'a> {
                 continue;
             }
             for (b, b0) in self.b[i].iter().zip(&before[i]) {
+                // `max` would skip a NaN: a non-finite radiosity is the solve's failure.
+                if !b.is_finite() {
+                    return f32::NAN;
+                }
                 dmax = dmax.max((*b - *b0).abs().max_element());
                 bmax = bmax.max(b.max_element());
             }

@@ -48,6 +48,10 @@ pub struct SolverParams {
     pub smoothing: u32,
     /// Seed of the visibility rays and particles.
     pub seed: u64,
+    /// Bytes the solver may hold in nodes, links and particles (half each); past it the
+    /// solution coarsens with a warning instead of growing (see `budget`). The presets use
+    /// [`default_memory_limit`](super::default_memory_limit).
+    pub memory_limit: u64,
 }
 
 /// Named settings. Parsed from and printed as their lowercase names (`draft`, `default`,
@@ -162,6 +166,7 @@ fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> Solv
         uneven_split: true,
         smoothing: 0,
         seed: 1,
+        memory_limit: super::default_memory_limit(),
     }
 }
 

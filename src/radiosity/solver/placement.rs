@@ -40,6 +40,7 @@ impl Solver<'_> {
     /// (see [`super::particles`]), the stored power is evaluated at the current radiosities
     /// and placed in the hierarchy by the spread-factor rule.
     pub(super) fn particle_pass(&mut self) {
+        let budget = self.particle_budget();
         let Some(mut parts) = self.particles.take() else {
             return;
         };
@@ -49,19 +50,29 @@ impl Solver<'_> {
             .map(|l| self.link_flux(&parts, l))
             .collect();
         let t_shoot = Instant::now();
-        let phi_ct = (self.params.phi_ct * self.total_power).max(f32::MIN_POSITIVE);
+        let phi_ct = ((self.params.phi_ct as f64 * self.total_power) as f32).max(f32::MIN_POSITIVE);
         let ctx = EmitCtx {
             scene: self.scene,
             h: &self.h,
             seed: self.params.seed,
         };
-        parts.emit(
+        let scale = parts.emit(
             &ctx,
             &self.links,
             &flux,
             phi_ct,
             self.params.particle_passes.max(1),
+            budget,
         );
+        if scale < 1.0 {
+            self.warn_once(format!(
+                "budget reached: particles capped at {budget} held (the links asked for {:.3e}; \
+                 the memory limit's share is {} MiB); caustics are noisier than --phi-ct asks \
+                 (raise --memory-limit or --phi-ct)",
+                budget as f64 / scale,
+                (self.params.memory_limit / 2) >> 20
+            ));
+        }
         parts.stats.time_shoot += t_shoot.elapsed().as_secs_f64();
         let t_place = Instant::now();
         let buckets = parts.evaluate(&self.links, &self.b, self.scene.objects.len());

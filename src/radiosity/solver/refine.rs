@@ -144,6 +144,12 @@ impl Solver<'_> {
                 done.append(&mut pending);
                 break;
             }
+            // Issue 29 (solver/budget.rs): stop before a round would pass the memory limit.
+            let splits = decisions.iter().filter(|&&d| d != Decision::Keep).count();
+            if !self.refinement_fits(&[&done, &pending], splits) {
+                done.append(&mut pending);
+                break;
+            }
             // Subdivide serially, in link order, so that node ids are deterministic.
             let mut split = Vec::new();
             for (l, d) in pending.drain(..).zip(decisions) {

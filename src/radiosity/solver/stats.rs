@@ -93,8 +93,15 @@ pub struct SolveStats {
     pub visibility_rays_saved: u64,
     /// Iterations run.
     pub iterations: u32,
-    /// Whether the tolerance was reached before the cap.
+    /// Whether the tolerance was reached before the iteration cap (false also when the
+    /// solve failed, see `error`). A caller showing an unconverged solution should say so.
     pub converged: bool,
+    /// Why the solve failed, when it did: the scene's light out of the solver's range, or a
+    /// statistic that came out NaN or infinite. The solution is then not to be shown.
+    pub error: Option<String>,
+    /// What the user should know about the solution: budgets reached (`budget reached:
+    /// ...`, the solution coarsened), reflectances too high to converge within the cap.
+    pub warnings: Vec<String>,
     /// The last iteration's relative change.
     pub last_change: f32,
     /// Time per phase.
@@ -171,6 +178,35 @@ impl Solver<'_> {
         e
     }
 
+    /// Fails the solve when a final statistic is NaN or infinite: such a solution is not
+    /// to be reported as converged.
+    pub(super) fn check_finite_stats(&mut self) {
+        let e = &self.stats.energy;
+        let mut values = vec![
+            ("energy emitted", e.emitted),
+            ("energy absorbed", e.absorbed),
+            ("energy leaving", e.leaving),
+            ("energy arriving", e.arriving),
+            ("balance error", e.balance_error),
+            ("last change", self.stats.last_change as f64),
+            ("eps_abs", self.stats.eps_abs as f64),
+        ];
+        if let Some(p) = &self.stats.particles {
+            values.extend([
+                ("particle power arriving", p.power_arriving),
+                ("particle power stored", p.power_stored),
+                ("particle power escaped", p.power_escaped),
+            ]);
+        }
+        if let Some((name, v)) = values.into_iter().find(|(_, v)| !v.is_finite()) {
+            self.fail(format!(
+                "the solver's {name} is {v} after {} iterations: the scene's numbers overflow \
+                 the solver's range",
+                self.stats.iterations
+            ));
+        }
+    }
+
     pub(super) fn finish_stats(&mut self) {
         let mut s = std::mem::take(&mut self.stats);
         s.clusters = self.h.nodes().iter().filter(|n| n.is_cluster()).count();
@@ -228,5 +264,28 @@ impl Solver<'_> {
             + blockers * std::mem::size_of::<NodeId>()
             + self.particles.as_ref().map_or(0, |p| p.memory_bytes());
         self.stats = s;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::radiosity::{Quality, Solver};
+    use crate::Rgb;
+
+    /// A radiosity that turns NaN mid-solve (what an overflow would leave) ends the solve as
+    /// failed, with the iteration named, never as converged.
+    #[test]
+    fn a_non_finite_radiosity_fails_the_solve() {
+        let scene = crate::scene::fixtures::furnace_sphere(1.0, 0.5, 8);
+        let mut s = Solver::new(&scene, Quality::Draft.params(&scene)).expect("objects");
+        assert!(!s.step());
+        let leaf = s.b.len() - 1;
+        s.b[leaf] = [Rgb::splat(f32::NAN); 2];
+        s.emission[0] = [Rgb::splat(f32::INFINITY); 2];
+        assert!(s.step(), "a failed solve is finished");
+        assert!(!s.converged());
+        let e = s.error().expect("an error");
+        assert!(e.contains("iteration"), "{e}");
+        assert!(s.step() && s.error().is_some());
     }
 }
