@@ -6,7 +6,7 @@
 //! the total emitted power; an emission near `f32::MAX` (3.4e38) overflowed to infinity there
 //! and came out as a black image reported as success. So the emitted radiosity of every
 //! emitter (`pi` times its radiance, per channel) and the scene's total emitted power (summed
-//! in `f64`) must stay below [`MAX_EMITTED`], six orders of magnitude under `f32::MAX`:
+//! in `f64`) must stay below [`MAX_EMITTED`], five orders of magnitude under `f32::MAX`:
 //! room for that gain and those sums, and still far above any physical light in any unit
 //! (the Sun emits 3.8e26 W).
 //!
@@ -18,7 +18,7 @@ use crate::luminance;
 
 /// The largest emitted radiosity (W/m^2, per channel) and total emitted power (W, luminance)
 /// a scene may have.
-pub const MAX_EMITTED: f64 = 1e32;
+pub const MAX_EMITTED: f64 = 1e33;
 
 impl Scene {
     /// The total emitted power (luminance W, both sides of two-sided emitters), summed in
