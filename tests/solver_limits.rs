@@ -286,3 +286,28 @@ fn the_command_line_takes_a_memory_limit_and_refuses_overflowing_light() {
     );
     assert!(!png.exists());
 }
+
+/// The closed glossy room whose glossy, transmissive block emits `ed 1e30`: every link
+/// carries particles and they bounce on every wall. Within a 16 MiB limit the particles are
+/// capped with a warning and the solve still ends, converged and finite.
+#[test]
+fn a_glossy_room_with_a_glossy_emitter_ends_within_its_budget() {
+    let scene = Scene::load(&fixture("tests/fixtures/glossy-room.mgf")).expect("fixture");
+    let limit: u64 = 16 << 20;
+    let params = radcast::radiosity::SolverParams {
+        memory_limit: limit,
+        ..Quality::Draft.params(&scene)
+    };
+    let mut s = Solver::new(&scene, params).expect("objects");
+    let st = s.solve(|_| {}).clone();
+    assert!(
+        st.warnings
+            .iter()
+            .any(|w| w.starts_with("budget reached: particles")),
+        "{:?}",
+        st.warnings
+    );
+    assert!(st.error.is_none() && st.converged, "{st:?}");
+    assert!(st.memory_bytes as u64 <= limit, "{} bytes", st.memory_bytes);
+    assert!(st.energy.emitted > 1e30 && st.energy.absorbed.is_finite());
+}
