@@ -918,11 +918,9 @@ fn fuzzed_numeric_flags_never_panic_or_hang() {
     assert!(t0.elapsed() < Duration::from_secs(300));
 }
 
-/// The solver's thresholds at their most absurd. They need the solver half of issue 29
-/// (particle and element budgets): on a tree without it they allocate until the process
-/// aborts. Run with `cargo test --test honest -- --ignored` once that half has landed.
+/// The solver's thresholds at their most absurd: without the solver's memory budget they
+/// allocated until the process aborted; with it they coarsen and end, under 2 GB.
 #[test]
-#[ignore = "needs issue 29's solver half (particle and element/link budgets)"]
 fn absurd_solver_thresholds_end_within_a_minute_under_2_gb() {
     for extra in [
         vec!["--phi-ct", "1e-30"],

@@ -31,6 +31,7 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
         smoothing: 0,
         seed: 7,
         direct: DirectLight::Auto,
+        memory_limit: radcast::radiosity::solver::DEFAULT_MEMORY_LIMIT,
     }
 }
 

@@ -52,6 +52,10 @@ pub struct SolverParams {
     /// renderers with shadow rays (then the snapshots also carry the reflected light without
     /// it, see [`DirectLight`]).
     pub direct: DirectLight,
+    /// Bytes the solver may hold in nodes, links and particles (half each); past it the
+    /// solution coarsens with a warning instead of growing (see `budget`). The presets use
+    /// [`default_memory_limit`](super::default_memory_limit).
+    pub memory_limit: u64,
 }
 
 /// Where the direct light of the emitters (one bounce, emitter to diffuse surface) is
@@ -256,6 +260,7 @@ fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> Solv
         smoothing: 0,
         seed: 1,
         direct: DirectLight::Auto,
+        memory_limit: super::default_memory_limit(),
     }
 }
 
