@@ -16,11 +16,18 @@ fn fine(eps: f32, min_area: f32) -> SolverParams {
     SolverParams {
         eps,
         min_area,
+        // No splits below the minimum area and one batch of visibility rays: the known
+        // answers below hold fixed settings (the tests of the shadow floor and of the
+        // adaptive rays set their own).
+        guard_area: min_area,
+        shadow: 0.1,
         quadrature: Quadrature {
             element: 4,
             cluster: 2,
         },
         visibility_rays: 16,
+        visibility_max_rays: 16,
+        visibility_tolerance: 0.05,
         tolerance: 1e-6,
         max_iterations: 400,
         multigrid_levels: 2,
@@ -332,4 +339,173 @@ fn every_bundled_scene_solves_to_a_finite_flat_image() {
         n += 1;
     }
     assert!(n >= 4, "found only {n} scenes");
+}
+
+fn object(shape: Shape, material: u32) -> Object {
+    Object {
+        shape,
+        material: MaterialId(material),
+        name: None,
+    }
+}
+
+fn quad(o: Vec3, u: Vec3, v: Vec3) -> Shape {
+    Shape::Quad(Quad::new(o, u, v).unwrap())
+}
+
+/// A black 20 x 20 floor (object 0) under a 0.5 x 0.5 light at height 6 (object 1) and a
+/// 0.6 x 0.6 black square at height 1 over the origin (object 2): its umbra on the floor is
+/// the square of side 0.5 about the origin, where the irradiance is exactly 0. The room's
+/// size, not the light, used to set the element size: 0.625 wide, larger than the umbra.
+fn small_shadow() -> Scene {
+    let black = Material::diffuse("black", Rgb::ZERO).unwrap();
+    let light = Material::emitter("light", Rgb::splat(10.0)).unwrap();
+    Scene {
+        camera: camera(),
+        materials: vec![black, light],
+        objects: vec![
+            object(
+                quad(Vec3::new(-10.0, 0.0, -10.0), Vec3::Z * 20.0, Vec3::X * 20.0),
+                0,
+            ),
+            object(
+                quad(Vec3::new(-0.25, 6.0, -0.25), Vec3::X * 0.5, Vec3::Z * 0.5),
+                1,
+            ),
+            object(
+                quad(Vec3::new(-0.3, 1.0, -0.3), Vec3::Z * 0.6, Vec3::X * 0.6),
+                0,
+            ),
+        ],
+        warnings: vec![],
+    }
+}
+
+/// The floor's leaf irradiance (front) at world point `(x, 0, z)`.
+fn floor_irradiance(s: &Solver, x: f32, z: f32) -> f32 {
+    // The floor's (u, v) run along z and x from (-10, -10).
+    let uv = Vec2::new((z + 10.0) / 20.0, (x + 10.0) / 20.0);
+    let leaf = s.hierarchy().leaf_at(ObjectId(0), uv);
+    s.irradiance(leaf)[0].x
+}
+
+#[test]
+fn a_small_blocker_in_a_large_room_casts_its_umbra_at_the_default_preset() {
+    let scene = small_shadow();
+    let params = Quality::Default.params(&scene);
+    let mut s = Solver::new(&scene, params).unwrap();
+    s.solve(|_| {});
+    let lit = floor_irradiance(&s, 2.0, 0.0);
+    assert!(lit > 0.0);
+    // Inside the umbra, a quarter of its width from its centre (the leaves at the centre
+    // touch the element boundaries at 0), and just outside the penumbra.
+    for (x, z) in [(0.1, 0.1), (-0.1, 0.1), (0.1, -0.1), (-0.1, -0.1)] {
+        let dark = floor_irradiance(&s, x, z);
+        assert!(
+            dark < 0.05 * lit,
+            "umbra at ({x}, {z}): {dark} against {lit} in the open"
+        );
+    }
+    for (x, z) in [(0.45, 0.0), (0.0, -0.45)] {
+        let open = floor_irradiance(&s, x, z);
+        assert!(
+            open > 0.8 * lit,
+            "outside the penumbra at ({x}, {z}): {open} against {lit}"
+        );
+    }
+    assert_eq!(s.stats().guard_bound, 0, "the guard should not bind here");
+    // Leaves below the preset's minimum area exist, and only near the shadow.
+    let h = s.hierarchy();
+    let small: Vec<_> = h
+        .leaves_under(h.object_node(ObjectId(0)))
+        .into_iter()
+        .filter(|&l| h.node(l).area < params.min_area)
+        .collect();
+    assert!(!small.is_empty());
+    for l in small {
+        let c = h.node(l).bounds.center();
+        assert!(
+            c.x.abs() < 1.5 && c.z.abs() < 1.5,
+            "a small leaf far from the shadow at {c}"
+        );
+    }
+}
+
+#[test]
+fn the_guard_floor_stops_shadow_refinement_and_says_so() {
+    let scene = small_shadow();
+    let base = Quality::Default.params(&scene);
+    let params = SolverParams {
+        guard_area: base.min_area * 0.5,
+        ..base
+    };
+    let mut s = Solver::new(&scene, params).unwrap();
+    s.solve(|_| {});
+    assert!(s.stats().guard_bound > 0, "{:?}", s.stats().guard_bound);
+    let h = s.hierarchy();
+    for l in h.leaves_under(h.object_node(ObjectId(0))) {
+        assert!(h.node(l).area >= params.guard_area);
+    }
+}
+
+/// Two 3 x 2 x 2 rooms side by side (x in [-3, 0] and [0, 3]), a 0.1-thick wall between
+/// them without a door, the floor, the ceiling and the front and back walls each one quad
+/// under or through the wall, as modellers build rooms; a light on room A's ceiling.
+/// Known answer: room B receives no light at all.
+fn sealed_rooms() -> Scene {
+    let grey = Material::diffuse("grey", Rgb::splat(0.5)).unwrap();
+    let light = Material::emitter("light", Rgb::splat(5.0)).unwrap();
+    let (x, y, z) = (Vec3::X, Vec3::Y, Vec3::Z);
+    let lo = Vec3::new(-3.0, 0.0, 0.0);
+    let mut objects = vec![
+        // Floor, ceiling, back (z = 0) and front (z = 2), facing in, through both rooms.
+        object(quad(lo, z * 2.0, x * 6.0), 0),
+        object(quad(lo + y * 2.0, x * 6.0, z * 2.0), 0),
+        object(quad(lo, x * 6.0, y * 2.0), 0),
+        object(quad(lo + z * 2.0, y * 2.0, x * 6.0), 0),
+        // The end walls.
+        object(quad(lo, y * 2.0, z * 2.0), 0),
+        object(quad(Vec3::new(3.0, 0.0, 0.0), z * 2.0, y * 2.0), 0),
+        // The shared wall's two faces, facing each room.
+        object(quad(Vec3::new(-0.05, 0.0, 0.0), z * 2.0, y * 2.0), 0),
+        object(quad(Vec3::new(0.05, 0.0, 0.0), y * 2.0, z * 2.0), 0),
+    ];
+    // The light, facing down just below room A's ceiling.
+    objects.push(object(
+        quad(Vec3::new(-2.0, 1.99, 0.7), z * 0.6, x * 0.6),
+        1,
+    ));
+    Scene {
+        camera: camera(),
+        materials: vec![grey, light],
+        objects,
+        warnings: vec![],
+    }
+}
+
+#[test]
+fn no_light_leaks_under_a_wall_into_a_sealed_room() {
+    let scene = sealed_rooms();
+    let mut s = Solver::new(&scene, Quality::Default.params(&scene)).unwrap();
+    s.solve(|_| {});
+    let h = s.hierarchy();
+    let (mut lit_a, mut area_a, mut worst_b) = (0.0f64, 0.0f64, 0.0f32);
+    for i in 0..8 {
+        for l in h.leaves_under(h.object_node(ObjectId(i))) {
+            let n = h.node(l);
+            let b = s.radiosity(l)[0].x;
+            if n.bounds.max.x <= -0.05 {
+                lit_a += (b * n.area) as f64;
+                area_a += n.area as f64;
+            } else if n.bounds.min.x >= 0.05 {
+                worst_b = worst_b.max(b);
+            }
+        }
+    }
+    let mean_a = (lit_a / area_a) as f32;
+    assert!(mean_a > 0.0);
+    assert!(
+        worst_b < 0.01 * mean_a,
+        "room B's brightest leaf {worst_b} against room A's mean {mean_a}"
+    );
 }

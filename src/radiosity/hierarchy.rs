@@ -426,21 +426,36 @@ impl Hierarchy {
     /// True when element `id` may be subdivided without any child falling below `min_area`
     /// (and without exhausting f32 resolution in (u, v)).
     pub fn can_subdivide(&self, scene: &Scene, id: NodeId, min_area: f32) -> bool {
+        self.child_area(scene, id) >= min_area
+    }
+
+    /// The area of the smallest child node `id` would have once subdivided: infinite when
+    /// it has children already (a cluster's, or an element split before), 0 when it cannot
+    /// be split (a childless cluster, or f32 resolution in (u, v) exhausted).
+    pub fn child_area(&self, scene: &Scene, id: NodeId) -> f32 {
         let node = &self.nodes[id.index()];
+        if node.child_count > 0 {
+            return f32::INFINITY;
+        }
         match node.kind {
-            Kind::Cluster => node.child_count > 0,
+            Kind::Cluster => 0.0,
             Kind::Element { object, rect } => {
-                if node.child_count > 0 {
-                    return true;
-                }
                 let shape = &scene.objects[object.0 as usize].shape;
                 let split = Self::split_for(shape, rect);
                 let rects = Self::child_rects(rect, split);
-                rects.iter().all(|r| {
-                    r[1] > r[0]
-                        && r[3] > r[2]
-                        && shape.area_of_uv_rect(r[0], r[1], r[2], r[3]) >= min_area
-                })
+                if rects.is_empty() {
+                    return 0.0;
+                }
+                rects
+                    .iter()
+                    .map(|r| {
+                        if r[1] > r[0] && r[3] > r[2] {
+                            shape.area_of_uv_rect(r[0], r[1], r[2], r[3])
+                        } else {
+                            0.0
+                        }
+                    })
+                    .fold(f32::INFINITY, f32::min)
             }
         }
     }

@@ -49,6 +49,17 @@ pub struct Link {
     pub dir: Vec3,
     /// Visible fraction (1 for a fully visible link).
     pub visibility: f32,
+    /// Standard error of the visible `F A` its visibility rays left (0 without blockers);
+    /// refinement casts more where the source's radiosity makes it matter.
+    pub vis_err: f32,
+    /// The unoccluded `F A` its visibility tolerance was measured against.
+    pub vis_fa: f32,
+    /// The visibility rays stopped at their most rays a point: more would not be cast.
+    pub vis_capped: bool,
+    /// Smallest area the receiver may be split to for this link: the preset's minimum area,
+    /// or below it, where a blocker's shadow crosses the receiver, a floor set by the
+    /// blockers' sizes and distances (see the solver's refinement).
+    pub floor: f32,
     /// Nodes that may block the link; empty: fully visible.
     pub blockers: Box<[NodeId]>,
     /// Side policies of the receiver and the source for this link.

@@ -246,17 +246,38 @@ pub struct FormFactor {
     pub mean_dir: Vec3,
     /// Visible fraction of the form factor (1 without blockers).
     pub visibility: f32,
+    /// Standard error of the visible `F A` (receiver area times form factor) that the
+    /// visibility rays left (0 without blockers).
+    pub vis_err: f32,
+    /// The unoccluded `F A` the visibility rays' tolerance was measured against.
+    pub vis_fa: f32,
+    /// The receiver points disagree: some see much more of the source than others (a
+    /// shadow boundary or a blocker crosses the receiver).
+    pub vis_varies: bool,
     /// Visibility rays cast.
     pub rays: u32,
 }
 
 /// Visibility settings of one link: its blockers, the rays per receiver point, the random
-/// numbers.
+/// numbers, and when to stop adding rays.
+///
+/// Rays are cast in batches: a first batch of `rays_per_point` rays from every receiver
+/// point, then batches that double each point's count while the standard error of the
+/// link's visible transfer (`F A`, area units) exceeds its tolerance, up to
+/// `max_rays_per_point`. A link whose points all agree stops after the first batch; a link
+/// half in shadow and carrying much light gets the most rays.
 pub struct LinkVisibility<'a> {
     /// Nodes that may block the link (never empty: an empty list needs no rays).
     pub blockers: &'a [NodeId],
-    /// Rays from each receiver quadrature point.
+    /// Rays from each receiver quadrature point in the first batch.
     pub rays_per_point: u32,
+    /// The most rays a receiver point casts over all batches.
+    pub max_rays_per_point: u32,
+    /// When to stop adding rays: once the standard error of the visible `F A` (the
+    /// receiver area times its form factor) is at most `sqrt(tolerance * F A)`, with the
+    /// unoccluded `F A` (see the solver's refinement for why a square root); infinite: one
+    /// batch.
+    pub tolerance: f32,
     /// Seeded per link.
     pub rng: Rng,
     /// Side of the stratification grid over the source (set by [`form_factor`]).
@@ -267,15 +288,25 @@ pub struct LinkVisibility<'a> {
 
 impl<'a> LinkVisibility<'a> {
     /// Visibility of a link against `blockers`, `rays_per_point` rays per receiver point,
-    /// random numbers from `rng`.
+    /// random numbers from `rng`, one batch (see [`LinkVisibility::adaptive`]).
     pub fn new(blockers: &'a [NodeId], rays_per_point: u32, rng: Rng) -> Self {
         LinkVisibility {
             blockers,
             rays_per_point,
+            max_rays_per_point: rays_per_point,
+            tolerance: f32::INFINITY,
             rng,
             grid: 1,
             cells: Vec::new(),
         }
+    }
+
+    /// More batches, up to `max_rays_per_point` rays a point, while the standard error of
+    /// the visible `F A` exceeds `sqrt(tolerance * F A)`.
+    pub fn adaptive(mut self, max_rays_per_point: u32, tolerance: f32) -> Self {
+        self.max_rays_per_point = max_rays_per_point.max(self.rays_per_point);
+        self.tolerance = tolerance;
+        self
     }
 
     /// Prepares the random stratification for `samples` samples.
@@ -337,6 +368,9 @@ pub fn form_factor(
             grad: [0.0; 2],
             misfit: 0.0,
             visibility: 1.0,
+            vis_err: 0.0,
+            vis_fa: 0.0,
+            vis_varies: false,
             rays: 0,
             mean_dir: Vec3::ZERO,
         };
@@ -411,22 +445,73 @@ pub fn form_factor(
     // Visibility: each receiver point casts a few rays (stratified over the source across
     // the link, in a random pairing of points and cells), estimating the hidden part of its
     // form factor per receiver side (the two sides of a surface among clutter are hidden
-    // unequally). Each point's visible fraction, clipped to [0, 1], gives the link its shape
-    // (where the shadow falls, for the linear push); the link's total per side is then
-    // rescaled to the unclipped sum, which is unbiased. (Clipped sums are biased upwards:
-    // light created, amplified 1/(1 - rho) times by the bounces.)
+    // unequally). Batches double every point's rays while the link's standard error is
+    // above the tolerance (see [`LinkVisibility`]); each batch is stratified on its own, and
+    // the estimate pools them. Each point's visible fraction, clipped to [0, 1], gives the
+    // link its shape (where the shadow falls, for the linear push); the link's total per
+    // side is then rescaled to the unclipped sum, which is unbiased. (Clipped sums are
+    // biased upwards: light created, amplified 1/(1 - rho) times by the bounces.)
     let mut v_point = vec![[1.0f64; 2]; points];
     let mut rescale = [1.0f64; 2];
+    let mut vis_err = 0.0f64;
+    let mut vis_fa = 0.0f64;
+    let mut vis_varies = false;
     if let Some(vis) = vis.as_mut() {
-        vis.stratify(points * vis.rays_per_point.max(1) as usize);
+        let f_sides: Vec<[f64; 2]> = locals
+            .iter()
+            .map(|(l, _)| [l[0][0] + l[0][1], l[1][0] + l[1][1]])
+            .collect();
+        // Per point: blocked kernel sums per side, blocked rays, rays.
+        let mut sums = vec![[0.0f64; 2]; points];
+        let mut blocked = vec![0u32; points];
+        let mut cast = vec![0u32; points];
+        let mut batch = vis.rays_per_point.max(1);
+        let scale = area_factor(sn) as f64;
+        loop {
+            vis.stratify(points * batch as usize);
+            for (i, r) in rpts.iter().enumerate() {
+                if f_sides[i][0] + f_sides[i][1] <= 0.0 {
+                    continue;
+                }
+                let (s, k) = point_visibility(scene, h, r, i, sn, [pr, ps], vis, batch, reg);
+                sums[i][0] += s[0];
+                sums[i][1] += s[1];
+                blocked[i] += k;
+                cast[i] += batch;
+                rays_cast += batch;
+            }
+            // Binomial standard error per point (blocked fraction, with half a ray of prior
+            // on either side so that a point whose rays all agree is not taken as certain),
+            // times the point's share of the unoccluded transfer; points independent.
+            let var: f64 = (0..points)
+                .filter(|&i| cast[i] > 0)
+                .map(|i| {
+                    let n = cast[i] as f64;
+                    let p = (blocked[i] as f64 + 0.5) / (n + 1.0);
+                    let wf = rpts[i].w as f64 * (f_sides[i][0] + f_sides[i][1]);
+                    wf * wf * p * (1.0 - p) / n
+                })
+                .sum();
+            vis_err = var.sqrt();
+            let total = cast.iter().copied().max().unwrap_or(0);
+            let fa: f64 = (0..points)
+                .map(|i| rpts[i].w as f64 * (f_sides[i][0] + f_sides[i][1]))
+                .sum();
+            vis_fa = fa;
+            let tol = (vis.tolerance as f64 * fa).sqrt();
+            if vis_err <= tol || total >= vis.max_rays_per_point || total == 0 {
+                break;
+            }
+            batch = total.min(vis.max_rays_per_point - total);
+        }
         let (mut clipped, mut unbiased) = ([0.0f64; 2], [0.0f64; 2]);
-        for (i, (r, (local, _))) in rpts.iter().zip(&locals).enumerate() {
-            let f_side = [local[0][0] + local[0][1], local[1][0] + local[1][1]];
-            if f_side[0] + f_side[1] <= 0.0 {
+        let (mut vmin, mut vmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (i, r) in rpts.iter().enumerate() {
+            let f_side = f_sides[i];
+            if cast[i] == 0 {
                 continue;
             }
-            let (hidden, n) = point_visibility(scene, h, r, i, sn, [pr, ps], vis, reg);
-            rays_cast += n;
+            let hidden = sums[i].map(|s| s * scale / cast[i] as f64);
             for side in 0..2 {
                 let f = f_side[side];
                 let v = if f > 0.0 {
@@ -438,7 +523,12 @@ pub fn form_factor(
                 clipped[side] += r.w as f64 * f * v;
                 unbiased[side] += r.w as f64 * (f - hidden[side]);
             }
+            let ft = f_side[0] + f_side[1];
+            let vt = (1.0 - (hidden[0] + hidden[1]) / ft).clamp(0.0, 1.0);
+            vmin = vmin.min(vt);
+            vmax = vmax.max(vt);
         }
+        vis_varies = vmax - vmin > VARIES;
         for side in 0..2 {
             if clipped[side] > 0.0 {
                 rescale[side] = (unbiased[side].max(0.0) / clipped[side]).min(1.0);
@@ -508,6 +598,9 @@ pub fn form_factor(
         } else {
             1.0
         },
+        vis_err: vis_err as f32,
+        vis_fa: vis_fa as f32,
+        vis_varies,
         rays: rays_cast,
         mean_dir: if dir_w > 0.0 {
             (dir_acc / dir_w).as_vec3()
@@ -766,9 +859,10 @@ fn cos_bound(
 }
 
 /// The hidden part of the form factor from receiver point `r` to source `sn`, per receiver
-/// side, from `vis.rays_per_point` rays tested against the blockers only, with the kernel
-/// the form factor was computed with (`reg`: the disc term of a quadrature kernel, 0 for an
-/// exact form factor). Returns it and the rays cast.
+/// side, from `n` rays tested against the blockers only, with the kernel the form factor
+/// was computed with (`reg`: the disc term of a quadrature kernel, 0 for an exact form
+/// factor). Returns the kernel sums of the blocked samples per side (times `A_S / n`, the
+/// hidden part) and the number of blocked samples.
 ///
 /// `hidden = A_S / n * sum kernel(s_j)` over the samples whose segment is blocked: an
 /// unbiased estimate, and the only part that needs sampling (the unoccluded form factor is
@@ -784,15 +878,16 @@ fn point_visibility(
     sn: &Node,
     [pr, ps]: [EndPolicy; 2],
     vis: &mut LinkVisibility,
+    n: u32,
     reg: f64,
 ) -> ([f64; 2], u32) {
-    let n = vis.rays_per_point.max(1);
-    // The link's `points * n` samples visit the cells of a g x g grid over the source in
-    // the link's random order (`vis.cells`), jittered in each cell: stratified over the
+    // The batch's `points * n` samples visit the cells of a g x g grid over the source in
+    // the batch's random order (`vis.cells`), jittered in each cell: stratified over the
     // source, and unbiased because which receiver point gets which cell is random (a fixed
     // pairing would tie near points to near cells, a bias, not noise).
     let g = vis.grid;
     let mut blocked = [0.0f64; 2];
+    let mut count = 0;
     for j in 0..n as usize {
         let cell = vis.cells[(index * n as usize + j) % vis.cells.len()] as usize;
         let rng = &mut vis.rng;
@@ -814,11 +909,15 @@ fn point_visibility(
         let (cs, _) = cos_factor(&s, -dir, ps.sides);
         if cr * cs > 0.0 && segment_blocked(scene, h, r, &s, vis.blockers) {
             blocked[side] += (cr * cs) as f64 / (PI as f64 * d2 as f64 + reg);
+            count += 1;
         }
     }
-    let scale = area_factor(sn) as f64 / n as f64;
-    (blocked.map(|b| b * scale), n)
+    (blocked, count)
 }
+
+/// How far apart (in visible fraction) a link's receiver points must be for the link to
+/// count as crossed by a shadow boundary.
+const VARIES: f64 = 0.1;
 
 /// True when the segment between two end points meets any blocker.
 pub fn segment_blocked(

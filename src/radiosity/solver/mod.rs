@@ -98,9 +98,9 @@ pub struct Solver<'a> {
     b1: Vec<[Rgb; 3]>,
     /// Normal of every element at its centre (zero for clusters).
     normal: Vec<Vec3>,
-    /// Per node: may refinement split it (children exist, or would stay above the minimum
-    /// area).
-    splittable: Vec<bool>,
+    /// Per node: the area of its smallest child once split (infinite when it has children,
+    /// 0 when it cannot be split); refinement compares it with the floors.
+    child_area: Vec<f32>,
     /// Per leaf side: `1 / coverage` where the coverage exceeds 1, else 1.
     cover_scale: Vec<[f32; 2]>,
     /// Per object: emitted radiosity per side, diffuse reflectance, sides seen by clusters.
@@ -167,6 +167,10 @@ impl<'a> Solver<'a> {
             misfit_a: 0.0,
             dir: Vec3::ZERO,
             visibility: 1.0,
+            vis_err: 0.0,
+            vis_fa: 0.0,
+            vis_capped: false,
+            floor: params.min_area,
             blockers: vec![root].into_boxed_slice(),
             policy: {
                 let p = end_policy(scene, &h, root, root);
@@ -190,7 +194,7 @@ impl<'a> Solver<'a> {
             moment: vec![[Rgb::ZERO; 3]; n],
             b1: vec![[Rgb::ZERO; 3]; n],
             normal: Vec::new(),
-            splittable: Vec::new(),
+            child_area: Vec::new(),
             cover_scale: vec![[1.0; 2]; n],
             emission,
             rho,
@@ -396,7 +400,7 @@ impl<'a> Solver<'a> {
         self.extend_node_caches();
     }
 
-    /// Fills the per-node values derived from geometry (normal, whether it may be split) for
+    /// Fills the per-node values derived from geometry (normal, smallest child's area) for
     /// nodes created since the last call. Refinement asks "may this end be split?" for every
     /// link in every pass; the answer never changes for a node.
     fn extend_node_caches(&mut self) {
@@ -404,8 +408,8 @@ impl<'a> Solver<'a> {
             let id = NodeId(i as u32);
             let nn = self.centre_normal(id);
             self.normal.push(nn);
-            let split = self.h.can_subdivide(self.scene, id, self.params.min_area);
-            self.splittable.push(split);
+            let a = self.h.child_area(self.scene, id);
+            self.child_area.push(a);
         }
     }
 

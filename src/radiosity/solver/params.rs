@@ -16,13 +16,23 @@ use serde::Serialize;
 pub struct SolverParams {
     /// BFA threshold as a fraction of the total emitted power.
     pub eps: f32,
-    /// Minimum element area (m^2, absolute).
+    /// Minimum element area (m^2, absolute) where light varies smoothly; a receiver crossed
+    /// by a shadow may go below it, down to a floor its blockers set (see `shadow`).
     pub min_area: f32,
+    /// The global floor (m^2, absolute): no element is split below it, whatever crosses
+    /// it. A guard against runaway memory, not an accuracy setting; the statistics count
+    /// the links it stopped.
+    pub guard_area: f32,
     /// Quadrature of the accurate form factor.
     #[serde(skip)]
     pub quadrature: Quadrature,
-    /// Visibility rays for a partially visible link.
+    /// Visibility rays of a partially visible link's first batch.
     pub visibility_rays: u32,
+    /// The most visibility rays a link casts over all its batches.
+    pub visibility_max_rays: u32,
+    /// The relative error of a receiver's irradiance that its links' visibility rays may
+    /// leave (1 sigma): batches are added to a link until its share of it is met.
+    pub visibility_tolerance: f32,
     /// Convergence: stop when the largest change of a leaf radiosity in an iteration is below
     /// this fraction of the largest leaf radiosity.
     pub tolerance: f32,
@@ -36,6 +46,10 @@ pub struct SolverParams {
     /// up over the many links of a receiver's ancestors, all just under the threshold, near
     /// the same edges.
     pub misfit: f32,
+    /// Threshold of splitting a receiver below `min_area` where a shadow crosses it (a
+    /// partly blocked link whose receiver points disagree), as a fraction of the BFA
+    /// threshold, compared with the source radiosity times the link's misfit.
+    pub shadow: f32,
     /// Power per particle (`phi_ct`) as a fraction of the total emitted power.
     pub phi_ct: f32,
     /// Particles a link accumulates over iterations, in units of its current `n_RS`.
@@ -148,15 +162,19 @@ fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> Solv
     SolverParams {
         eps,
         min_area: (total * area_frac) as f32,
+        guard_area: (total * area_frac / GUARD_DIVISOR) as f32,
         quadrature: Quadrature {
             element: k,
             cluster: 2,
         },
         visibility_rays: rays,
+        visibility_max_rays: rays * VISIBILITY_MAX_FACTOR,
+        visibility_tolerance: VISIBILITY_TOLERANCE,
         tolerance: 1e-3,
         max_iterations: 100,
         multigrid_levels: 2,
         misfit: MISFIT_FACTOR,
+        shadow: SHADOW_FACTOR,
         phi_ct,
         particle_passes: PARTICLE_PASSES,
         uneven_split: true,
@@ -164,6 +182,18 @@ fn ladder_params(scene: &Scene, (eps, area_frac, k, rays, phi_ct): Rung) -> Solv
         seed: 1,
     }
 }
+
+/// The guard floor is the preset's minimum area divided by this (an eighth of its edge).
+const GUARD_DIVISOR: f64 = 64.0;
+
+/// The presets' most visibility rays a link, in units of the first batch.
+const VISIBILITY_MAX_FACTOR: u32 = 16;
+
+/// The presets' visibility tolerance (see [`SolverParams::visibility_tolerance`]).
+const VISIBILITY_TOLERANCE: f32 = 0.01;
+
+/// The presets' shadow threshold (see [`SolverParams::shadow`]).
+const SHADOW_FACTOR: f32 = 0.3;
 
 /// The presets' misfit threshold (see [`SolverParams::misfit`]).
 const MISFIT_FACTOR: f32 = 0.01;

@@ -105,6 +105,10 @@ pub struct SolveStats {
     pub memory_bytes: usize,
     /// Absolute BFA threshold used last (W).
     pub eps_abs: f32,
+    /// Links whose receiver a shadow would have split further but the guard floor
+    /// ([`super::SolverParams::guard_area`]) stopped, at the last refinement: when nonzero,
+    /// the guard and not the light set those elements' size.
+    pub guard_bound: usize,
     /// Leaf sides whose coverage (row sum of the transport) exceeded 1 and was scaled back.
     pub coverage_clamped: usize,
     /// Largest leaf coverage before scaling (1 for a closed scene with exact form factors).
