@@ -509,3 +509,48 @@ fn no_light_leaks_under_a_wall_into_a_sealed_room() {
         "room B's brightest leaf {worst_b} against room A's mean {mean_a}"
     );
 }
+
+/// The accuracy suite's cluttered furnace (40 spheres and 25 boxes, every surface diffuse 0.5
+/// emitting 1) at the default preset, adaptive visibility and all: every leaf's radiosity
+/// must be `2 pi`. Measured: the leaves' area-weighted mean error 0.41%, 99th percentile
+/// 2.5%, energy 0.41%; with one batch of rays and the old floor (the fixed count) 0.96%,
+/// 3.9% and 1.5%, which these bounds catch. (The final render smooths the leaves: its
+/// worst pixel is 2.2% off.)
+#[test]
+fn the_suites_cluttered_furnace_holds_at_the_default_preset() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes/accuracy/furnace-clutter.toml");
+    let scene = Scene::load(&path).unwrap();
+    let mut s = Solver::new(&scene, Quality::Default.params(&scene)).unwrap();
+    s.solve(|_| {});
+    let want = 2.0 * PI;
+    let h = s.hierarchy();
+    let mut errs: Vec<(f32, f32)> = Vec::new();
+    for (i, node) in h.nodes().iter().enumerate() {
+        if node.is_cluster() || !node.is_leaf() {
+            continue;
+        }
+        let b = s.radiosity(radcast::radiosity::NodeId(i as u32))[0].x;
+        errs.push(((b - want).abs() / want, node.area));
+    }
+    errs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f32 = errs.iter().map(|e| e.1).sum();
+    let mean: f32 = errs.iter().map(|e| e.0 * e.1).sum::<f32>() / total;
+    let mut acc = 0.0;
+    let p99 = errs
+        .iter()
+        .find(|e| {
+            acc += e.1;
+            acc >= 0.99 * total
+        })
+        .map_or(0.0, |e| e.0);
+    let e = s.stats().energy;
+    let energy = (e.emitted - e.absorbed).abs() / e.emitted;
+    eprintln!(
+        "furnace-clutter default: leaf error mean {mean:.2e}, p99 {p99:.2e}, worst {:.2e}; energy {energy:.2e}",
+        errs.last().map_or(0.0, |e| e.0)
+    );
+    assert!(p99 <= 0.03, "p99 leaf error {p99:.2e}");
+    assert!(mean <= 0.006, "mean leaf error {mean:.2e}");
+    assert!(energy <= 0.007, "energy imbalance {energy:.2e}");
+}

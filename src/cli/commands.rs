@@ -640,6 +640,12 @@ fn print_solve_stats(st: &SolveStats) {
         st.visibility_rays,
         st.visibility_rays_saved
     );
+    if st.guard_bound > 0 {
+        println!(
+            "guard floor  bound: {} links' shadows would split their receivers below it",
+            st.guard_bound
+        );
+    }
     println!(
         "iterations   {} ({}, last change {:.2e})",
         st.iterations,
