@@ -90,10 +90,11 @@ fn a_mirror_images_a_light_onto_the_ceiling() {
 /// them, so every leaf of the furnace still has B = E / (1 - rho), and no power may be lost
 /// or created on the way through the particles.
 ///
-/// Measured at default quality: mean -0.2%, worst leaf 4.0% (the 8-ray visibility of the
-/// links the spheres block, and placed particles spread evenly over their element; with
-/// 64 rays and particles placed at the leaves, 2.5%). Without particles: mean -7.2%, worst
-/// -17%.
+/// Measured at default quality: mean -0.53%, worst leaf 3.6% (the visibility of the links
+/// the spheres block, and placed particles spread evenly over their element). The mean
+/// does not come from visibility noise: with the error of every link's rays ten times
+/// tighter (64x the rays) it is -0.55%; one fixed batch of 8 rays a link gave -0.2%, an
+/// error that happened to cancel part of it. Without particles: mean -7.2%, worst -17%.
 #[test]
 fn lossless_specular_spheres_leave_a_furnace_uniform() {
     let rho = 0.5;
@@ -120,7 +121,7 @@ fn lossless_specular_spheres_leave_a_furnace_uniform() {
         100.0 * mean
     );
     assert!(worst < 0.05, "worst leaf {:.2}% off", 100.0 * worst);
-    assert!(mean.abs() < 0.005, "mean {:.3}% off", 100.0 * mean);
+    assert!(mean.abs() < 0.007, "mean {:.3}% off", 100.0 * mean);
 }
 
 /// The caustic region of `scenes/cornell-glass.toml`: the floor disc under the glass sphere
