@@ -715,6 +715,12 @@ fn print_solve_stats(st: &SolveStats) -> Result<()> {
         st.visibility_rays,
         st.visibility_rays_saved
     );
+    if st.guard_bound > 0 {
+        outln!(
+            "guard floor  bound: {} links' shadows would split their receivers below it",
+            st.guard_bound
+        );
+    }
     outln!(
         "iterations   {} ({}, last change {:.2e})",
         st.iterations,
