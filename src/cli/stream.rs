@@ -134,6 +134,9 @@ pub fn run(scene: &Scene, source: display::Source, a: StreamArgs) -> Result<()> 
                 r => r.context("writing frames to stdout")?,
             }
         }
+        for w in d.solver_warnings() {
+            eprintln!("radcast: warning: {w}");
+        }
         anyhow::Ok((d.stats().clone(), d.solver_outcome()))
     })?;
     finish("stream", &a.display, &stats, ended, records)

@@ -271,6 +271,9 @@ pub fn run(scene: &Scene, source: display::Source, a: ViewArgs) -> Result<()> {
         if let Some(t) = take.take() {
             save_take(&a.out, &t)?;
         }
+        for w in d.solver_warnings() {
+            eprintln!("radcast: warning: {w}");
+        }
         anyhow::Ok((d.stats().clone(), d.solver_outcome()))
     })?;
     finish("view", &a.display, &stats, ended, records)

@@ -106,15 +106,34 @@ pub enum SessionError {
     /// The solver thread ended (it panicked) before its first snapshot.
     #[error("the solver stopped before its first snapshot")]
     SolverStopped,
+    /// The solver failed (a statistic or a radiosity turned non-finite): its snapshots
+    /// cannot be shown.
+    #[error("the solver failed: {0}")]
+    SolverFailed(String),
 }
 
 /// What the solver thread tells the display after each snapshot it publishes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 struct Published {
     /// The snapshot is of the converged solution: the last one.
     converged: bool,
     /// The solver met its convergence test (false when it stopped at its iteration cap).
     met: bool,
+    /// With the last snapshot: why the solver failed, if it did, and its warnings (a budget
+    /// reached).
+    end: Option<(Option<String>, Vec<String>)>,
+}
+
+impl Published {
+    /// The news of `solver`'s latest step.
+    fn of(solver: &Solver, converged: bool) -> Self {
+        let failed = solver.error().map(str::to_string);
+        Published {
+            converged: converged || failed.is_some(),
+            met: solver.stats().converged,
+            end: (converged || failed.is_some()).then(|| (failed, solver.stats().warnings.clone())),
+        }
+    }
 }
 
 /// A running display: the render cache fed by a solver. Made by [`run`].
@@ -129,6 +148,10 @@ pub struct Display<'a> {
     converged: bool,
     /// Whether the solver, once it has stopped, met its convergence test.
     met: bool,
+    /// Why the solver failed, once it has.
+    failed: Option<String>,
+    /// The solver's warnings, once it has stopped.
+    warnings: Vec<String>,
     /// The display's pool while the solver runs, and once it has converged.
     pool: rayon::ThreadPool,
     /// `None` when the first has every core already.
@@ -229,9 +252,10 @@ pub fn run_from<R, E: From<SessionError>>(
                             let converged = solver.step();
                             slot.publish(Arc::new(solver.snapshot()));
                             // The display may have gone (its body returned): nothing to tell.
-                            let met = solver.stats().converged;
-                            let _ = tell.send(Published { converged, met });
-                            if converged || stop.load(Ordering::Relaxed) {
+                            let news = Published::of(&solver, converged);
+                            let last = news.converged;
+                            let _ = tell.send(news);
+                            if last || stop.load(Ordering::Relaxed) {
                                 break;
                             }
                         }
@@ -249,6 +273,8 @@ pub fn run_from<R, E: From<SessionError>>(
             converged: saved,
             // A saved solution was checked when it was solved (`solve --save` says so).
             met: saved,
+            failed: None,
+            warnings: Vec::new(),
             pool,
             idle_pool,
             cache: RenderCache::new(w, h, opts.seed),
@@ -273,6 +299,10 @@ impl Display<'_> {
         let mut got = |p: Published| {
             self.converged |= p.converged;
             self.met |= p.met;
+            if let Some((failed, warnings)) = p.end {
+                self.failed = failed;
+                self.warnings = warnings;
+            }
         };
         if wait {
             match news.recv() {
@@ -301,12 +331,21 @@ impl Display<'_> {
     ) -> Result<&FrameRecord, SessionError> {
         if let Some(s) = self.lockstep.as_mut() {
             if !self.converged {
-                self.converged = s.step();
-                self.met = s.stats().converged;
+                let converged = s.step();
+                let news = Published::of(s, converged);
+                self.converged = news.converged;
+                self.met = news.met;
+                if let Some((failed, warnings)) = news.end {
+                    self.failed = failed;
+                    self.warnings = warnings;
+                }
                 self.slot.publish(Arc::new(s.snapshot()));
             }
         }
         self.hear(false);
+        if let Some(why) = &self.failed {
+            return Err(SessionError::SolverFailed(why.clone()));
+        }
         // The display waits only for the very first snapshot, which can take seconds (the
         // Soda Shoppe): on the channel, not spinning.
         let snapshot: Arc<Snapshot> = loop {
@@ -386,6 +425,11 @@ impl Display<'_> {
     /// without converging (the frames show that unconverged solution).
     pub fn solver_outcome(&self) -> Option<bool> {
         self.converged.then_some(self.met)
+    }
+
+    /// The solver's warnings (a memory budget reached), once it has stopped.
+    pub fn solver_warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// The statistics of the frames so far (their records are not kept: a caller that

@@ -348,6 +348,9 @@ impl<'a> PathTracer<'a> {
                 };
                 let mut l = le * w + self.snapshot.smooth_indirect(hit.object, side, h.uv);
                 if !mat.is_delta_only() {
+                    // The rough lobes' own samples, which the light samples are weighted
+                    // against: none at the last bounce, where the light samples count whole.
+                    let sampled_rough = (rough && depth < self.params.max_depth).then_some(n_rough);
                     let k = self.light_samples();
                     let first = match arrival {
                         Arrival::Camera { light_u } => Some(light_u),
@@ -356,7 +359,7 @@ impl<'a> PathTracer<'a> {
                     let mut d = Rgb::ZERO;
                     for s in 0..k {
                         let u = first.filter(|_| s == 0);
-                        d += self.direct(lights, mat, &h, wo, rough.then_some(n_rough), u, rng, st);
+                        d += self.direct(lights, mat, &h, wo, sampled_rough, u, rng, st);
                     }
                     l += d / k as f32;
                 }
