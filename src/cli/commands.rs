@@ -1214,6 +1214,9 @@ fn render_job(ld: &Loader, j: RenderJob) -> Result<()> {
     };
     positive("--fps", j.fps)?;
     let scene = ld.load(j.scene)?;
+    if let Some(p) = &path {
+        p.check_against(&scene.camera)?;
+    }
     let (w, h) = image_size(&scene, j.size.0, j.size.1)?;
     let exposure = display_exposure(&scene, j.exposure)?;
     let t0 = Instant::now();
@@ -1221,7 +1224,9 @@ fn render_job(ld: &Loader, j: RenderJob) -> Result<()> {
         Some(file) => load_solution(file, j.scene, &scene)?.snapshot,
         None => {
             let params = solver_params(&scene, j.solver)?;
-            solve_quietly(&scene, params, false)?.snapshot()
+            let mut solver = solve_quietly(&scene, params, false)?;
+            warn_unconverged("render", solver.stats());
+            solver.snapshot()
         }
     };
     let solve_s = t0.elapsed().as_secs_f64();
@@ -1236,9 +1241,11 @@ fn render_job(ld: &Loader, j: RenderJob) -> Result<()> {
             };
             flat.render(&scene, &accel, &rig).0
         } else {
+            // The preset's light samples, as `render` without a path takes them (with a
+            // saved solution, `--quality` sets only these).
             let params = FullParams {
                 strata: j.strata,
-                ..Default::default()
+                ..FullParams::for_rung(j.solver.quality.rung())
             };
             Final {
                 snapshot: &snapshot,

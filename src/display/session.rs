@@ -343,9 +343,6 @@ impl Display<'_> {
             }
         }
         self.hear(false);
-        if let Some(why) = &self.failed {
-            return Err(SessionError::SolverFailed(why.clone()));
-        }
         // The display waits only for the very first snapshot, which can take seconds (the
         // Soda Shoppe): on the channel, not spinning.
         let snapshot: Arc<Snapshot> = loop {
@@ -356,6 +353,10 @@ impl Display<'_> {
                 return Err(SessionError::SolverStopped);
             }
         };
+        // After the wait: the news of a failure can come with the very first snapshot.
+        if let Some(why) = &self.failed {
+            return Err(SessionError::SolverFailed(why.clone()));
+        }
         let solving = !self.converged;
         // Timed from here: the solver's work (in lockstep) and the wait for its first
         // snapshot are not the display's.

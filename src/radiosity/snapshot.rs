@@ -125,15 +125,6 @@ impl Snapshot {
         }
     }
 
-    /// The flat reflected radiance of [`Snapshot::smooth_indirect`] (the leaf's value); zero
-    /// when the snapshot does not carry that part.
-    pub fn indirect(&self, obj: ObjectId, side: usize, uv: Vec2) -> Rgb {
-        match (&self.indirect, self.leaf_at(obj, uv)) {
-            (Some(ind), Some((i, _))) => ind.radiance[i][side & 1],
-            _ => Rgb::ZERO,
-        }
-    }
-
     /// The reconstructed (smooth) radiance leaving side `side` of object `obj` at `uv`:
     /// bilinear over the leaf holding `uv`, between its corners' values.
     pub fn smooth_radiance(&self, obj: ObjectId, side: usize, uv: Vec2) -> Rgb {

@@ -190,7 +190,9 @@ impl<'a> Shader<'a> {
         };
         let side = (hit.hit.normal.dot(ray.dir) > 0.0) as u8;
         let view_dependent = t.scene.material_of(hit.object).is_non_diffuse();
-        let direct = if t.lights.is_some() && !view_dependent {
+        // The same test as the recolouring's (`Snapshot::direct_at_render`), so that a
+        // recoloured point keeps what the snapshot does not hold.
+        let direct = if t.snapshot.direct_at_render() && !view_dependent {
             let own = t
                 .snapshot
                 .smooth_indirect(hit.object, side as usize, hit.hit.uv);

@@ -47,7 +47,9 @@ pub fn default_memory_limit() -> u64 {
 }
 
 /// Bytes one node costs: the hierarchy's node, every per-node array of the solver, and the
-/// snapshot's copy with its four corner values per side.
+/// snapshot's copy with its four corner values per side, counted twice: with direct light at
+/// render time a snapshot also holds the reflected light without it (`Snapshot`'s indirect
+/// part), and building it takes about as much again in temporaries (`solver::direct`).
 pub(super) const NODE_BYTES: usize = std::mem::size_of::<Node>()
     + 4 * std::mem::size_of::<[Rgb; 2]>() // b, leaf_irr, part_irr, part_leaf
     + 2 * std::mem::size_of::<Linear>() // irr, gathered
@@ -57,8 +59,8 @@ pub(super) const NODE_BYTES: usize = std::mem::size_of::<Node>()
     + std::mem::size_of::<[f32; 2]>() // cover_scale
     + 2 // splittable, deposit_mark
     + std::mem::size_of::<u32>() // offsets
-    + 2 * std::mem::size_of::<[Rgb; 2]>() // snapshot node
-    + std::mem::size_of::<[[Rgb; 4]; 2]>(); // snapshot corners
+    + 2 * (2 * std::mem::size_of::<[Rgb; 2]>() // snapshot node
+        + std::mem::size_of::<[[Rgb; 4]; 2]>()); // snapshot corners
 
 /// Bytes one link costs without its blockers (each a `NodeId`).
 pub(super) const LINK_BYTES: usize = std::mem::size_of::<Link>();

@@ -157,7 +157,8 @@ impl Solver<'_> {
     /// The pull (backward over the arena: children first): every leaf's radiosity per side
     /// from `leaf_b(node, object)`, every inner element's the area-weighted mean of its
     /// children's, every cluster's isotropic value and directional slope (`b1`) from its
-    /// children's moments. Writes all three arrays in full.
+    /// children's moments. Writes `b` and `moment` in full, `b1` at the clusters (the only
+    /// nodes whose slope the gather reads).
     pub(super) fn pull(
         &self,
         leaf_b: impl Fn(usize, usize) -> [Rgb; 2],
