@@ -1,7 +1,7 @@
 //! Command-line syntax.
 use super::stream::Format;
 use clap::{Args, Parser, Subcommand};
-use radcast::radiosity::{DirectLight, Quality};
+use radcast::radiosity::{DirectLight, Named, Quality};
 use std::path::PathBuf;
 
 /// radcast: global illumination including caustics, shown while you walk through a scene.
@@ -294,7 +294,7 @@ pub struct ReferenceArgs {
 #[derive(Args, Debug, Clone)]
 pub struct SolverArgs {
     /// Preset: eps, minimum element area, quadrature, visibility rays and phi_ct.
-    #[arg(long, default_value_t = Quality::Default, value_parser = quality())]
+    #[arg(long, default_value_t = Quality::Default, value_parser = named::<Quality>())]
     pub quality: Quality,
     /// BFA threshold as a fraction of the total emitted power (overrides the preset).
     #[arg(long)]
@@ -321,7 +321,7 @@ pub struct SolverArgs {
     /// diffuse point the final render and the display shade: sharp shadows, no leaks),
     /// `radiosity` (the solution carries it, as in the paper), or `auto` (`render` when the
     /// emitters cover at most 5% of the scene's surface).
-    #[arg(long, default_value_t = DirectLight::Auto, value_parser = direct_light())]
+    #[arg(long, default_value_t = DirectLight::Auto, value_parser = named::<DirectLight>())]
     pub direct: DirectLight,
     /// Memory the solver may hold in elements, links and particles, as bytes or with a
     /// K/M/G suffix (binary: 512M, 2G). Past it refinement stops and particles are capped,
@@ -329,13 +329,6 @@ pub struct SolverArgs {
     /// quarter of the machine's memory, at most 1G.
     #[arg(long, value_parser = memory_size)]
     pub memory_limit: Option<u64>,
-}
-
-/// `--direct`: a choice by name, with the names as clap's possible values.
-fn direct_light() -> impl clap::builder::TypedValueParser<Value = DirectLight> {
-    use clap::builder::TypedValueParser;
-    clap::builder::PossibleValuesParser::new(DirectLight::ALL.map(DirectLight::name))
-        .try_map(|name| name.parse::<DirectLight>())
 }
 
 /// `--memory-limit`: bytes, or a number with a binary K, M or G suffix.
@@ -363,12 +356,12 @@ fn memory_size(s: &str) -> Result<u64, String> {
     Ok(bytes as u64)
 }
 
-/// `--quality`: a preset by name, with the names as clap's possible values (for `--help` and
-/// its error messages).
-fn quality() -> impl clap::builder::TypedValueParser<Value = Quality> {
+/// A [`Named`] setting's parser, with its names as clap's possible values (for `--help`
+/// and its error messages): `--quality`, `--direct`.
+fn named<T: Named + Send + Sync>() -> impl clap::builder::TypedValueParser<Value = T> {
     use clap::builder::TypedValueParser;
-    clap::builder::PossibleValuesParser::new(Quality::ALL.map(Quality::name))
-        .try_map(|name| name.parse::<Quality>())
+    clap::builder::PossibleValuesParser::new(T::CHOICES.iter().map(|q| q.name()))
+        .try_map(|name| T::from_name(&name))
 }
 
 /// `--solution`, shared by `render`, `stream` and `view`.

@@ -69,6 +69,36 @@ pub struct Link {
 }
 
 impl Link {
+    /// A new, unfinished link from `src` to `recv` with estimated transfer `fa`, its
+    /// blockers and end policies, and the preset's area floor: no form factor, visibility 1
+    /// until [`Link::finished`] is set by the solver's pass that computes them.
+    pub fn new(
+        recv: NodeId,
+        src: NodeId,
+        fa: f32,
+        floor: f32,
+        blockers: Box<[NodeId]>,
+        policy: [EndPolicy; 2],
+    ) -> Self {
+        Link {
+            recv,
+            src,
+            fa,
+            ff: [[0.0; 2]; 2],
+            grad: [0.0; 2],
+            misfit_a: 0.0,
+            dir: Vec3::ZERO,
+            visibility: 1.0,
+            vis_err: 0.0,
+            vis_fa: 0.0,
+            vis_capped: false,
+            floor,
+            blockers,
+            policy,
+            finished: false,
+        }
+    }
+
     /// The kind of link, by its ends.
     pub fn kind(&self, h: &Hierarchy) -> LinkKind {
         match (

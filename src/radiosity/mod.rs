@@ -30,4 +30,4 @@ pub mod transfer;
 
 pub use hierarchy::{Hierarchy, NodeId};
 pub use snapshot::{Snapshot, SnapshotSlot};
-pub use solver::{DirectLight, Quality, SolveStats, Solver, SolverParams};
+pub use solver::{DirectLight, Named, Quality, SolveStats, Solver, SolverParams};

@@ -61,7 +61,7 @@ mod refine;
 mod stats;
 
 pub use budget::{default_memory_limit, DEFAULT_MEMORY_LIMIT};
-pub use params::{DirectLight, Quality, SolverParams, SMALL_EMITTERS};
+pub use params::{DirectLight, Named, Quality, SolverParams, SMALL_EMITTERS};
 pub use stats::{Energy, LinkCounts, PhaseTimes, SolveStats};
 
 use self::irradiance::{Directional, Linear};
@@ -128,6 +128,9 @@ pub struct Solver<'a> {
     level: Option<u32>,
     /// True once [`Solver::step`] has converged or hit the cap.
     finished: bool,
+    /// The snapshots leave the emitters' direct light to the renderers
+    /// ([`DirectLight::at_render`], decided once for the scene).
+    direct_at_render: bool,
 }
 
 impl<'a> Solver<'a> {
@@ -157,25 +160,10 @@ impl<'a> Solver<'a> {
             .collect();
         let total_power = scene.emitted_power();
         let root = h.root();
-        let root_link = Link {
-            recv: root,
-            src: root,
-            fa: area_factor(h.node(root)),
-            ff: [[0.0; 2]; 2],
-            grad: [0.0; 2],
-            misfit_a: 0.0,
-            dir: Vec3::ZERO,
-            visibility: 1.0,
-            vis_err: 0.0,
-            vis_fa: 0.0,
-            vis_capped: false,
-            floor: params.min_area,
-            blockers: vec![root].into_boxed_slice(),
-            policy: {
-                let p = end_policy(scene, &h, root, root);
-                [p, p]
-            },
-            finished: false,
+        let root_link = {
+            let p = end_policy(scene, &h, root, root);
+            let fa = area_factor(h.node(root));
+            Link::new(root, root, fa, params.min_area, vec![root].into(), [p, p])
         };
         let n = h.len();
         let particles = Particles::new(scene, &h);
@@ -211,6 +199,7 @@ impl<'a> Solver<'a> {
             epoch: 0,
             level: None,
             finished: false,
+            direct_at_render: params.direct.at_render(scene),
             h,
         };
         s.extend_node_caches();
@@ -486,11 +475,7 @@ impl<'a> Solver<'a> {
     /// An immutable copy of the current solution for display threads; bumps the epoch.
     pub fn snapshot(&mut self) -> Snapshot {
         self.epoch += 1;
-        let reflected = self
-            .params
-            .direct
-            .at_render(self.scene)
-            .then(|| self.reflected_indirect());
+        let reflected = self.direct_at_render.then(|| self.reflected_indirect());
         Snapshot::from_solution(
             self.epoch,
             self.scene,

@@ -72,6 +72,48 @@ pub struct SolverParams {
     pub memory_limit: u64,
 }
 
+/// A setting chosen by name (the presets, the direct-light choice): the command line lists
+/// [`Named::CHOICES`] and parses a name back; `Display` prints the name.
+pub trait Named: Copy + 'static {
+    /// Every choice, in the order the command line lists them.
+    const CHOICES: &'static [Self];
+    /// What a choice is, for the error message ("quality", ...).
+    const WHAT: &'static str;
+    /// The choice's name, as it is parsed and printed.
+    fn name(self) -> &'static str;
+
+    /// The choice named `s`; the error lists the names.
+    fn from_name(s: &str) -> Result<Self, String> {
+        Self::CHOICES
+            .iter()
+            .copied()
+            .find(|q| q.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Self::CHOICES.iter().map(|q| q.name()).collect();
+                format!("unknown {} {s:?}: one of {}", Self::WHAT, names.join(", "))
+            })
+    }
+}
+
+/// `Display` and `FromStr` of a [`Named`] type, by its names.
+macro_rules! named_text {
+    ($t:ty) => {
+        impl std::fmt::Display for $t {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(Named::name(*self))
+            }
+        }
+
+        impl std::str::FromStr for $t {
+            type Err = String;
+
+            fn from_str(s: &str) -> Result<Self, String> {
+                <$t as Named>::from_name(s)
+            }
+        }
+    };
+}
+
 /// Where the direct light of the emitters (one bounce, emitter to diffuse surface) is
 /// computed.
 ///
@@ -135,29 +177,14 @@ impl DirectLight {
     }
 }
 
-impl std::fmt::Display for DirectLight {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+impl Named for DirectLight {
+    const CHOICES: &'static [Self] = &DirectLight::ALL;
+    const WHAT: &'static str = "direct-light choice";
+    fn name(self) -> &'static str {
+        DirectLight::name(self)
     }
 }
-
-impl std::str::FromStr for DirectLight {
-    type Err = String;
-
-    /// A choice by its name; the error lists the names.
-    fn from_str(s: &str) -> Result<Self, String> {
-        DirectLight::ALL
-            .into_iter()
-            .find(|q| q.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<_> = DirectLight::ALL.iter().map(|q| q.name()).collect();
-                format!(
-                    "unknown direct-light choice {s:?}: one of {}",
-                    names.join(", ")
-                )
-            })
-    }
-}
+named_text!(DirectLight);
 
 /// Named settings. Parsed from and printed as their lowercase names (`draft`, `default`,
 /// `high`), which the command line and the statistics files use.
@@ -217,26 +244,14 @@ impl Quality {
     }
 }
 
-impl std::fmt::Display for Quality {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+impl Named for Quality {
+    const CHOICES: &'static [Self] = &Quality::ALL;
+    const WHAT: &'static str = "quality";
+    fn name(self) -> &'static str {
+        Quality::name(self)
     }
 }
-
-impl std::str::FromStr for Quality {
-    type Err = String;
-
-    /// A preset by its name; the error lists the names.
-    fn from_str(s: &str) -> Result<Self, String> {
-        Quality::ALL
-            .into_iter()
-            .find(|q| q.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<_> = Quality::ALL.iter().map(|q| q.name()).collect();
-                format!("unknown quality {s:?}: one of {}", names.join(", "))
-            })
-    }
-}
+named_text!(Quality);
 
 /// One rung of the quality ladder: eps, minimum area as a fraction of the scene's surface
 /// area, quadrature points per axis, visibility rays, phi_ct.

@@ -441,23 +441,15 @@ impl Solver<'_> {
         ];
         let shaft = Shaft::new(&rb, &sb);
         collect_blockers(&self.h, &shaft, recv, src, policy, candidates, scratch);
-        Some(Link {
+        let floor = self.params.min_area;
+        Some(Link::new(
             recv,
             src,
             fa,
-            ff: [[0.0; 2]; 2],
-            grad: [0.0; 2],
-            misfit_a: 0.0,
-            dir: Vec3::ZERO,
-            visibility: 1.0,
-            vis_err: 0.0,
-            vis_fa: 0.0,
-            vis_capped: false,
-            floor: self.params.min_area,
-            blockers: scratch.as_slice().into(),
+            floor,
+            scratch.as_slice().into(),
             policy,
-            finished: false,
-        })
+        ))
     }
 
     /// Accurate form factors and visibility for links that lack them, and the local floors
