@@ -23,6 +23,7 @@ use super::cache::{FrameStats, RenderCache, Stage};
 use super::pacer::Pacer;
 use super::stats::SessionStats;
 use crate::accel::Accel;
+use crate::lights::Lights;
 use crate::radiosity::{Snapshot, SnapshotSlot, Solver, SolverParams};
 use crate::render::full::{FullParams, Shader};
 use crate::render::CameraRig;
@@ -150,6 +151,8 @@ pub struct Display<'a> {
     met: bool,
     /// Why the solver failed, once it has.
     failed: Option<String>,
+    /// The scene's emitters, gathered once for every frame's shader.
+    lights: Lights,
     /// The solver's warnings, once it has stopped.
     warnings: Vec<String>,
     /// The display's pool while the solver runs, and once it has converged.
@@ -278,6 +281,7 @@ pub fn run_from<R, E: From<SessionError>>(
             pool,
             idle_pool,
             cache: RenderCache::new(w, h, opts.seed),
+            lights: Lights::new(scene),
             pacer: Pacer::of_session(opts),
             prev: None,
             stats: SessionStats::new(opts),
@@ -364,7 +368,13 @@ impl Display<'_> {
         let moving = next != rig;
         let camera_changed = self.prev.is_some_and(|p| p != *rig);
         self.prev = Some(*rig);
-        let shader = Shader::new(self.scene, self.accel, &snapshot, shader_params());
+        let shader = Shader::with_lights(
+            self.scene,
+            self.accel,
+            &snapshot,
+            shader_params(),
+            &self.lights,
+        );
         let (cache, budget) = (&mut self.cache, self.pacer.budget());
         // In lockstep the solver shares this thread: its cores are never idle.
         let pool = match &self.idle_pool {

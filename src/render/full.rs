@@ -24,6 +24,7 @@ use crate::scene::{ObjectId, Scene};
 use crate::Rgb;
 use glam::{Vec2, Vec3};
 use serde::Serialize;
+use std::borrow::Cow;
 
 /// Settings of the final render.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -129,7 +130,7 @@ impl Renderer for Final<'_> {
 
     fn render(&self, scene: &Scene, accel: &Accel, rig: &CameraRig) -> (Image, FullStats) {
         let (snapshot, params) = (self.snapshot, self.params);
-        let tracer = PathTracer::new(scene, accel, snapshot, params);
+        let tracer = PathTracer::new(scene, accel, snapshot, params, None);
         super::par_rows(rig, |x, y, st| tracer.pixel(rig, x, y, st), FullStats::add)
     }
 }
@@ -170,7 +171,21 @@ impl<'a> Shader<'a> {
         params: FullParams,
     ) -> Self {
         Shader {
-            tracer: PathTracer::new(scene, accel, snapshot, params),
+            tracer: PathTracer::new(scene, accel, snapshot, params, None),
+        }
+    }
+
+    /// [`Shader::new`] with the scene's emitters already gathered (`Lights::new(scene)`),
+    /// for callers that make a shader every frame (the display).
+    pub fn with_lights(
+        scene: &'a Scene,
+        accel: &'a Accel,
+        snapshot: &'a Snapshot,
+        params: FullParams,
+        lights: &'a Lights,
+    ) -> Self {
+        Shader {
+            tracer: PathTracer::new(scene, accel, snapshot, params, Some(lights)),
         }
     }
 
@@ -218,8 +233,8 @@ struct PathTracer<'a> {
     snapshot: &'a Snapshot,
     params: FullParams,
     /// The emitters, when the snapshot leaves their direct light to the renderer
-    /// ([`Snapshot::direct_at_render`]).
-    lights: Option<Lights>,
+    /// ([`Snapshot::direct_at_render`]): borrowed from the caller, or gathered here.
+    lights: Option<Cow<'a, Lights>>,
 }
 
 /// How a ray reached the surface it shades: whether emission found there is also found by
@@ -236,10 +251,16 @@ enum Arrival {
 }
 
 impl<'a> PathTracer<'a> {
-    fn new(scene: &'a Scene, accel: &'a Accel, snapshot: &'a Snapshot, params: FullParams) -> Self {
+    fn new(
+        scene: &'a Scene,
+        accel: &'a Accel,
+        snapshot: &'a Snapshot,
+        params: FullParams,
+        lights: Option<&'a Lights>,
+    ) -> Self {
         let lights = snapshot
             .direct_at_render()
-            .then(|| Lights::new(scene))
+            .then(|| lights.map_or_else(|| Cow::Owned(Lights::new(scene)), Cow::Borrowed))
             .filter(|l| !l.is_empty());
         PathTracer {
             scene,
